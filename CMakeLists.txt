@@ -1,0 +1,79 @@
+# viewsphere: guided capture assistant for image-based 3D modeling.
+# Layer order (a lower layer never includes a higher one):
+#   capture -> recon -> guidance -> ui
+# fixtures/ (the synthetic world) sits beside the product chain: it depends on
+# capture only and is linked by tests, benchmarks and the built-in demo.
+cmake_minimum_required(VERSION 3.25)
+project(viewsphere VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(VIEWSPHERE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VIEWSPHERE_BUILD_TESTS "Build the test suite" ON)
+option(VIEWSPHERE_BUILD_BENCH "Build the benchmarks" ON)
+
+add_compile_options(-Wall -Wextra)
+if(VIEWSPHERE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d aruco)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(SQLite3 REQUIRED)
+pkg_check_modules(EXIV2 REQUIRED IMPORTED_TARGET exiv2)
+pkg_check_modules(LIBV4L2 REQUIRED IMPORTED_TARGET libv4l2)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+pkg_check_modules(LIBCAMERA REQUIRED IMPORTED_TARGET libcamera)
+pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
+pkg_check_modules(OPENGL REQUIRED IMPORTED_TARGET opengl)
+
+if(VIEWSPHERE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+if(VIEWSPHERE_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+endif()
+
+# Adds a GoogleTest executable NAME from the listed sources, linked to LIBS,
+# and registers each of its tests with ctest.
+function(viewsphere_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT VIEWSPHERE_BUILD_TESTS)
+    return()
+  endif()
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${name} PRIVATE
+    VIEWSPHERE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    VIEWSPHERE_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    VIEWSPHERE_EXE="$<TARGET_FILE:viewsphere>")
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
+endfunction()
+
+add_subdirectory(capture)
+add_subdirectory(fixtures)
+add_subdirectory(recon)
+add_subdirectory(guidance)
+add_subdirectory(ui)
+add_subdirectory(tests)
+if(VIEWSPHERE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

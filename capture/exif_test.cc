@@ -1,0 +1,67 @@
+#include "capture/exif.h"
+
+#include <cstdio>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+namespace viewsphere {
+namespace {
+
+std::vector<uint8_t> EncodeTestJpeg() {
+  cv::Mat image(48, 64, CV_8UC3, cv::Scalar(10, 120, 200));
+  std::vector<uint8_t> jpeg;
+  EXPECT_TRUE(cv::imencode(".jpg", image, jpeg));
+  return jpeg;
+}
+
+TEST(ExifTest, RoundTripKeepsExactValues) {
+  std::vector<uint8_t> jpeg = EncodeTestJpeg();
+  ExifInfo in;
+  in.make = "viewsphere";
+  in.model = "synthetic";
+  in.focal_length_mm = 4.123456;
+  in.focal_plane_x_resolution = 1234.5678;
+  in.focal_plane_y_resolution = 1234.5678;
+  in.focal_plane_resolution_unit = 4;
+  in.subject_distance_m = 0.4567;
+  in.datetime_original = "2026:12:12 10:11:12";
+  in.pixel_x_dimension = 64;
+  in.pixel_y_dimension = 48;
+  ASSERT_TRUE(WriteExifToBuffer(in, &jpeg, "test.jpg").ok());
+  StatusOr<ExifInfo> out = ReadExifFromBuffer(jpeg, "test.jpg");
+  ASSERT_TRUE(out.ok()) << out.status().ToString();
+  EXPECT_EQ(*out->make, "viewsphere");
+  EXPECT_EQ(*out->model, "synthetic");
+  EXPECT_NEAR(*out->focal_length_mm, 4.123456, 1e-6);
+  EXPECT_NEAR(*out->focal_plane_x_resolution, 1234.5678, 1e-5);
+  EXPECT_EQ(*out->focal_plane_resolution_unit, 4);
+  EXPECT_NEAR(*out->subject_distance_m, 0.4567, 1e-6);
+  EXPECT_EQ(*out->datetime_original, "2026:12:12 10:11:12");
+  EXPECT_EQ(*out->pixel_x_dimension, 64);
+  EXPECT_FALSE(out->focal_length_35mm.has_value());  // never written unless asked
+  // The tagged buffer is still a decodable JPEG.
+  cv::Mat decoded = cv::imdecode(jpeg, cv::IMREAD_COLOR);
+  EXPECT_EQ(decoded.cols, 64);
+  EXPECT_DOUBLE_EQ(*out->FocalPlaneUnitMm(), 1.0);
+}
+
+TEST(ExifTest, ImageWithoutExifGivesEmptyInfo) {
+  StatusOr<ExifInfo> out = ReadExifFromBuffer(EncodeTestJpeg(), "plain.jpg");
+  ASSERT_TRUE(out.ok());
+  EXPECT_TRUE(out->empty());
+}
+
+TEST(ExifTest, NonImageFileIsCorruptAndNamed) {
+  std::string path = ::testing::TempDir() + "/not_an_image.jpg";
+  std::ofstream(path) << "hello, this is text";
+  StatusOr<ExifInfo> out = ReadExif(path);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(out.status().message().find("not_an_image.jpg"), std::string::npos);
+  std::remove(path.c_str());
+}
+
+}  // namespace
+}  // namespace viewsphere

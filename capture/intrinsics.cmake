@@ -1,0 +1,1 @@
+# intrinsics: filled in by its owner.

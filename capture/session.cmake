@@ -1,0 +1,1 @@
+# session: filled in by its owner.

@@ -1,0 +1,13 @@
+# ui/: the viewsphere executable and its subcommands (CLI11). The CLI binds the
+# same Options structs the lower layers define.
+add_executable(viewsphere
+  main.cc
+  cmd_cameras.cc
+  cmd_record.cc
+  cmd_session.cc
+  cmd_calibrate.cc
+  cmd_bench.cc
+)
+target_link_libraries(viewsphere PRIVATE
+  viewsphere_guidance viewsphere_recon viewsphere_fixtures viewsphere_capture
+  CLI11::CLI11 spdlog::spdlog)

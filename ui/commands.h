@@ -1,0 +1,26 @@
+// The viewsphere subcommands. Each Add*Command adds one subcommand to `app`,
+// binding an Options struct of a lower layer, and stores its exit code in
+// `context` when it runs.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include "capture/source_registry.h"
+
+namespace viewsphere {
+
+struct CommandContext {
+  SourceRegistry registry;  // every frame-source backend built in
+  int exit_code = 0;
+};
+
+void AddCamerasCommand(CLI::App* app, CommandContext* context);
+void AddRecordCommand(CLI::App* app, CommandContext* context);
+void AddSessionCommand(CLI::App* app, CommandContext* context);
+void AddCalibrateCommand(CLI::App* app, CommandContext* context);
+void AddBenchCommand(CLI::App* app, CommandContext* context);
+
+// Prints "viewsphere: <message>" to stderr and returns the exit code for it.
+int ReportError(const Status& status);
+
+}  // namespace viewsphere
