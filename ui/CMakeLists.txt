@@ -7,6 +7,7 @@ add_executable(viewsphere
   cmd_session.cc
   cmd_calibrate.cc
   cmd_bench.cc
+  bench_guidance.cc
 )
 target_link_libraries(viewsphere PRIVATE
   viewsphere_guidance viewsphere_recon viewsphere_fixtures viewsphere_capture

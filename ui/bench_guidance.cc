@@ -1,0 +1,1 @@
+// Guidance benchmark (simulated operator): owned by the guidance engineer.
