@@ -10,7 +10,7 @@ add_library(viewsphere_capture STATIC
 )
 target_include_directories(viewsphere_capture PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(viewsphere_capture
-  PUBLIC ${OpenCV_LIBS} Threads::Threads nlohmann_json::nlohmann_json
+  PUBLIC ${OpenCV_LIBS} Eigen3::Eigen Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE PkgConfig::EXIV2)
 target_include_directories(viewsphere_capture SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 

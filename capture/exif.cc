@@ -39,7 +39,12 @@ std::optional<double> FloatTag(const Exiv2::ExifData& data, const char* key) {
   // Rationals are read exactly: toFloat() is single precision.
   const Exiv2::TypeId type = it->typeId();
   double v;
-  if (type == Exiv2::unsignedRational || type == Exiv2::signedRational) {
+  if (type == Exiv2::unsignedRational) {
+    // toRational() is signed: numerators >= 2^31 would come back negative.
+    const auto* value = dynamic_cast<const Exiv2::URationalValue*>(&it->value());
+    if (value == nullptr || value->value_.empty() || value->value_[0].second == 0) return std::nullopt;
+    v = static_cast<double>(value->value_[0].first) / static_cast<double>(value->value_[0].second);
+  } else if (type == Exiv2::signedRational) {
     Exiv2::Rational r = it->toRational(0);
     if (r.second == 0) return std::nullopt;
     v = static_cast<double>(r.first) / static_cast<double>(r.second);
@@ -82,9 +87,10 @@ ExifInfo FromExifData(const Exiv2::ExifData& data) {
 
 // Rational with enough precision for a focal length or a resolution.
 Exiv2::URational ToRational(double value) {
-  // The largest power-of-ten denominator (up to 1e6) whose numerator fits.
+  // The largest power-of-ten denominator (up to 1e6) whose numerator stays
+  // below 2^31, so readers that take rationals as signed agree too.
   uint32_t den = 1000000u;
-  while (den > 1u && value * den > 4294967295.0) den /= 10u;
+  while (den > 1u && value * den > 2147483647.0) den /= 10u;
   return {static_cast<uint32_t>(std::llround(value * den)), den};
 }
 

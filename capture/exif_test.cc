@@ -47,6 +47,17 @@ TEST(ExifTest, RoundTripKeepsExactValues) {
   EXPECT_DOUBLE_EQ(*out->FocalPlaneUnitMm(), 1.0);
 }
 
+TEST(ExifTest, LargeRationalsReadBackPositive) {
+  std::vector<uint8_t> jpeg = EncodeTestJpeg();
+  ExifInfo in;
+  in.focal_plane_x_resolution = 3703.7;  // numerator above 2^31 at a 1e6 denominator
+  ASSERT_TRUE(WriteExifToBuffer(in, &jpeg, "big.jpg").ok());
+  StatusOr<ExifInfo> out = ReadExifFromBuffer(jpeg, "big.jpg");
+  ASSERT_TRUE(out.ok());
+  ASSERT_TRUE(out->focal_plane_x_resolution.has_value());
+  EXPECT_NEAR(*out->focal_plane_x_resolution, 3703.7, 1e-4);
+}
+
 TEST(ExifTest, ImageWithoutExifGivesEmptyInfo) {
   StatusOr<ExifInfo> out = ReadExifFromBuffer(EncodeTestJpeg(), "plain.jpg");
   ASSERT_TRUE(out.ok());

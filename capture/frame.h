@@ -33,7 +33,8 @@ const char* PixelFormatName(PixelFormat format);          // "BayerRG8"
 std::optional<PixelFormat> ParsePixelFormat(const std::string& name);
 
 struct Frame {
-  // Pixels delivered to the app: CV_8UC3 BGR, or CV_8UC1 for mono sources.
+  // Pixels delivered to the app: CV_8UC3 BGR, or CV_8UC1 / CV_16UC1 for mono
+  // sources (Mono16 keeps its bit depth).
   // May view a pooled buffer: `lease` keeps it alive and returns it to the
   // pool when the last copy of the Frame goes away.
   cv::Mat image;

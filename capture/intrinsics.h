@@ -31,7 +31,12 @@ struct CameraIntrinsics {
   double fy() const;
   double cx() const;
   double cy() const;
+  // The parameters as a matrix, in COLMAP's pixel convention (the centre of
+  // the top-left pixel is (0.5, 0.5)).
   cv::Matx33d K() const;
+  // K in OpenCV's convention (centre of the top-left pixel is (0, 0)): the
+  // principal point is 0.5 px smaller. Use it with cv:: functions.
+  cv::Matx33d OpenCvK() const;
   // OpenCV distortion coefficients (k1,k2,p1,p2) implied by the model.
   std::vector<double> DistortionCoeffs() const;
   // "fx,fy,cx,cy" with full precision, for colmap's --ImageReader.camera_params.
@@ -57,7 +62,12 @@ CameraIntrinsics IntrinsicsFromPixelPitch(double focal_length_mm, double pixel_p
 
 // EXIF fields that make COLMAP read exactly `intrinsics.fx()` as its focal
 // prior (FocalLength + FocalPlaneX/YResolution + unit + PixelX/YDimension, no
-// 35 mm tag). `pixel_pitch_um` sets the nominal sensor (real pitch if known).
+// 35 mm tag). `pixel_pitch_um` sets the nominal sensor (real pitch if known);
+// FocalLength is rounded to 0.1 mm (COLMAP reads it so) and the resolution
+// absorbs the rest. Make is "viewsphere" (not in COLMAP's camera database) and
+// Model carries the parameters, so COLMAP gives different intrinsics different
+// cameras (it shares a camera between images with equal Make, Model, focal mm
+// and size).
 ExifInfo ExifForIntrinsics(const CameraIntrinsics& intrinsics, double pixel_pitch_um = 2.0);
 
 // A calibration file written by `viewsphere calibrate` and read by sessions (JSON).

@@ -54,6 +54,7 @@ class QualityGate {
   QualityGateOptions options_;
   std::deque<double> recent_sharpness_;
   cv::Mat previous_;  // previous frame, gray, analysis width, CV_32F
+  cv::Mat window_;    // Hanning window for phase correlation, cached for previous_'s size
 };
 
 }  // namespace viewsphere

@@ -1,12 +1,183 @@
-// SCAFFOLD: replaced by the real command.
+// `viewsphere record`: saves quality-checked shots from a camera or replay
+// into a crash-safe session folder.
+#include <poll.h>
+#include <signal.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdio>
+#include <memory>
+
+#include "capture/session_recorder.h"
 #include "ui/commands.h"
 
 namespace viewsphere {
 
+namespace {
+
+// Set by SIGINT/SIGTERM; the recording loop finishes the current save and stops.
+volatile std::sig_atomic_t g_stop_signal = 0;
+
+extern "C" void OnStopSignal(int signal_number) { g_stop_signal = signal_number; }
+
+// Installs the stop handlers for its lifetime (SA_RESTART: a save in progress
+// is not interrupted by EINTR).
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal = 0;
+    struct sigaction action {};
+    action.sa_handler = OnStopSignal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESTART;
+    sigaction(SIGINT, &action, &old_int_);
+    sigaction(SIGTERM, &action, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+// Reads single key presses from stdin without waiting for enter: a terminal
+// is switched to non-canonical, no-echo mode (signals still work) and
+// restored afterwards; a pipe is read as it is.
+class KeyReader {
+ public:
+  KeyReader() {
+    if (::isatty(STDIN_FILENO) && ::tcgetattr(STDIN_FILENO, &saved_) == 0) {
+      termios raw = saved_;
+      raw.c_lflag &= static_cast<tcflag_t>(~(ICANON | ECHO));
+      raw.c_cc[VMIN] = 0;
+      raw.c_cc[VTIME] = 0;
+      restore_ = ::tcsetattr(STDIN_FILENO, TCSANOW, &raw) == 0;
+    }
+  }
+  ~KeyReader() {
+    if (restore_) ::tcsetattr(STDIN_FILENO, TCSANOW, &saved_);
+  }
+  KeyReader(const KeyReader&) = delete;
+  KeyReader& operator=(const KeyReader&) = delete;
+
+  RecordKey Poll() {
+    if (ended_) return RecordKey::kQuit;
+    pollfd fd{STDIN_FILENO, POLLIN, 0};
+    if (::poll(&fd, 1, 0) <= 0) return RecordKey::kNone;
+    char c = 0;
+    ssize_t n = ::read(STDIN_FILENO, &c, 1);
+    if (n == 0) {
+      ended_ = true;  // no more keys can come
+      return RecordKey::kQuit;
+    }
+    if (n < 0) return RecordKey::kNone;
+    if (c == ' ' || c == '\n' || c == '\r') return RecordKey::kShoot;
+    if (c == 'q' || c == 'Q') return RecordKey::kQuit;
+    return RecordKey::kNone;
+  }
+
+ private:
+  termios saved_{};
+  bool restore_ = false;
+  bool ended_ = false;
+};
+
+void PrintLine(FILE* stream, const std::string& line) {
+  std::fprintf(stream, "%s\n", line.c_str());
+  std::fflush(stream);  // a killed recorder has printed exactly what it saved
+}
+
+void PrintSummary(const RecordSummary& summary) {
+  std::string line = "recorded " + std::to_string(summary.shots_saved) + " shot" +
+                     (summary.shots_saved == 1 ? "" : "s") + " into " + summary.session_dir + " (" +
+                     std::to_string(summary.session_shots) + " in the session)";
+  if (summary.frames_rejected > 0) {
+    line += "; " + std::to_string(summary.frames_rejected) + " frames rejected (";
+    bool first = true;
+    for (const auto& [verdict, n] : summary.rejected_by_verdict) {
+      line += (first ? "" : ", ") + verdict + " " + std::to_string(n);
+      first = false;
+    }
+    line += ")";
+  }
+  if (!summary.bad_inputs.empty())
+    line += "; " + std::to_string(summary.bad_inputs.size()) + " unreadable input file" +
+            (summary.bad_inputs.size() == 1 ? "" : "s");
+  if (summary.interrupted) line += "; stopped early, the session is saved";
+  PrintLine(stdout, line);
+}
+
+}  // namespace
+
 void AddRecordCommand(CLI::App* app, CommandContext* context) {
-  CLI::App* cmd = app->add_subcommand("record", "not yet implemented");
-  cmd->callback([context] {
-    context->exit_code = ReportError(Status(StatusCode::kUnavailable, "'record' is not implemented yet"));
+  auto options = std::make_shared<RecordOptions>();
+  CLI::App* cmd = app->add_subcommand(
+      "record",
+      "Save quality-checked shots from a camera or a replay into a session folder.\n"
+      "Every frame goes through the quality gate (sharpness, exposure, motion); frames it rejects while a shot\n"
+      "is due are reported with the reason and not saved. Shots are JPEG files with EXIF (an exact focal prior\n"
+      "for COLMAP when intrinsics are known) in DIR/shots/; an existing session is continued. Ctrl-C finishes the\n"
+      "current save and stops; nothing saved is ever lost.\n"
+      "Intrinsics: --camera-params, else --calibration, else the camera's pixel pitch with --lens-focal-mm,\n"
+      "else the replayed files' EXIF, else none (COLMAP then guesses the focal length).");
+  cmd->add_option("--camera", options->camera_uri,
+                  "frame source URI: aravis:<device>, v4l2:/dev/videoN, libcamera:<id>, folder:<dir>, video:<file>")
+      ->required();
+  cmd->add_option("--session", options->session_dir, "session folder (created if missing, continued if it exists)")
+      ->required();
+  cmd->add_option("--count", options->count, "shots to add in this run; 0 = until the stream ends or q/Ctrl-C")
+      ->capture_default_str();
+  cmd->add_option("--interval", options->interval_s,
+                  "seconds between shots (default: every frame for folder:/video: replays, counted on their frame "
+                  "timestamps; 1 s for live cameras)");
+  cmd->add_option("--camera-params", options->camera_params,
+                  "known intrinsics, COLMAP model and parameters, e.g. \"PINHOLE 520,520,320,240\"");
+  cmd->add_option("--calibration", options->calibration_file, "calibration JSON from 'viewsphere calibrate'");
+  cmd->add_option("--lens-focal-mm", options->lens_focal_length_mm,
+                  "lens focal length in mm; with the pixel pitch a GenICam camera reports it gives intrinsics");
+  cmd->add_option("--width", options->width, "requested image width (default: the camera's)");
+  cmd->add_option("--height", options->height, "requested image height (default: the camera's)");
+  cmd->add_option("--pixel-format", options->pixel_format, "requested wire format, e.g. Mono8, RGB8, BayerRG8, YUYV");
+  cmd->add_option("--fps", options->frame_rate, "requested frame rate (default: the camera's)");
+  cmd->add_flag("--no-lock{false}", options->lock_controls,
+                "leave exposure, gain, focus and white balance on auto (default: locked for the session)");
+  cmd->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality of the shots, 1..100")
+      ->capture_default_str();
+  cmd->add_flag("--keys", options->keys, "shoot when space or enter is pressed in the terminal; q quits");
+  CLI::Option* max_motion =
+      cmd->add_option("--max-motion", options->quality.max_motion_px,
+                      "quality gate: largest shift between consecutive frames, pixels at 640 px width (checked for "
+                      "live cameras and videos; for folder: replays only when given)")
+          ->capture_default_str();
+  auto no_motion = std::make_shared<bool>(false);
+  cmd->add_flag("--no-motion-check", *no_motion, "do not reject frames for camera motion")->excludes(max_motion);
+  cmd->add_option("--min-sharpness", options->quality.min_relative_sharpness,
+                  "quality gate: least sharpness relative to the recent frames' median, 0..1")
+      ->capture_default_str();
+  cmd->callback([context, options, max_motion, no_motion] {
+    if (max_motion->count() > 0) options->check_motion = true;
+    if (*no_motion) options->check_motion = false;
+    StopSignals signals;
+    std::unique_ptr<KeyReader> keys;
+    RecordEvents events;
+    events.info = [](const std::string& line) { PrintLine(stdout, line); };
+    events.warning = [](const std::string& line) { PrintLine(stderr, line); };
+    events.stop_requested = [] { return g_stop_signal != 0; };
+    if (options->keys) {
+      keys = std::make_unique<KeyReader>();
+      events.poll_key = [&keys] { return keys->Poll(); };
+      PrintLine(stdout, "press space or enter to take a shot, q to quit");
+    }
+    RecordSummary summary = RecordShots(*options, context->registry, events);
+    keys.reset();
+    if (summary.frames_seen > 0 || summary.resumed) PrintSummary(summary);
+    context->exit_code = summary.status.ok() ? 0 : ReportError(summary.status);
   });
 }
 

@@ -1,0 +1,211 @@
+// Time to save one 1920x1080 shot into a session: JPEG encode + EXIF + temp
+// file write + fsync + rename + directory fsync + journal append + fsync.
+//
+//   bench_session [--image FILE] [--dir PARENT] [--saves N] [--quality Q]
+//
+// FILE defaults to the first image of ../shared/datasets/openmvg_sceaux_castle
+// (resized to 1920x1080), else a synthetic textured frame. PARENT is where the
+// temporary session is made (default /tmp; the disk matters: fsync).
+// Wall-clock figures include time other processes held the CPU; the CPU
+// time of the save and the fsync phases separate the two.
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "capture/exif.h"
+#include "capture/session_store.h"
+
+namespace {
+
+using viewsphere::CameraIntrinsics;
+using viewsphere::SessionHeader;
+using viewsphere::SessionStore;
+using viewsphere::SessionStoreOptions;
+using viewsphere::ShotInput;
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+// CPU time of this thread, ms: what a save costs a core of its own, without
+// the time other processes held the CPU (this machine's 2 cores are shared).
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+// Median and 90th percentile of `samples` (ms).
+void Report(const char* what, std::vector<double> samples) {
+  std::sort(samples.begin(), samples.end());
+  const double median = samples[samples.size() / 2];
+  const double p90 = samples[std::min(samples.size() - 1, samples.size() * 9 / 10)];
+  std::printf("%-38s median %7.2f ms   p90 %7.2f ms   (n=%zu)\n", what, median, p90, samples.size());
+}
+
+std::string DefaultImage() {
+#ifdef VIEWSPHERE_SOURCE_DIR
+  const std::filesystem::path dir =
+      std::filesystem::path(VIEWSPHERE_SOURCE_DIR) / ".." / "shared" / "datasets" / "openmvg_sceaux_castle" / "images";
+  std::error_code ec;
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.path().extension() == ".jpg" || e.path().extension() == ".JPG") names.push_back(e.path().string());
+  std::sort(names.begin(), names.end());
+  if (!names.empty()) return names.front();
+#endif
+  return "";
+}
+
+// A frame with texture at several scales, so JPEG sizes are like a photo's.
+cv::Mat SyntheticFrame() {
+  cv::Mat coarse(27, 48, CV_8UC3);
+  cv::RNG rng(42);
+  rng.fill(coarse, cv::RNG::UNIFORM, 30, 220);
+  cv::Mat frame;
+  cv::resize(coarse, frame, cv::Size(1920, 1080), 0, 0, cv::INTER_CUBIC);
+  cv::Mat noise(frame.size(), CV_8UC3);
+  rng.fill(noise, cv::RNG::NORMAL, 0, 6);
+  frame += noise;
+  for (int i = 0; i < 200; ++i)
+    cv::circle(frame, {rng.uniform(0, 1920), rng.uniform(0, 1080)}, rng.uniform(3, 60),
+               cv::Scalar(rng.uniform(0, 255), rng.uniform(0, 255), rng.uniform(0, 255)), rng.uniform(1, 4));
+  return frame;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string image_path = DefaultImage();
+  std::string parent = "/tmp";
+  int saves = 30;
+  int quality = 95;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string arg = argv[i];
+    if (arg == "--image") image_path = argv[i + 1];
+    else if (arg == "--dir") parent = argv[i + 1];
+    else if (arg == "--saves") saves = std::max(1, std::atoi(argv[i + 1]));
+    else if (arg == "--quality") quality = std::atoi(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "usage: bench_session [--image FILE] [--dir PARENT] [--saves N] [--quality Q]\n");
+      return 2;
+    }
+  }
+  cv::Mat frame;
+  if (!image_path.empty()) {
+    cv::Mat loaded = cv::imread(image_path, cv::IMREAD_COLOR);
+    if (loaded.empty()) {
+      std::fprintf(stderr, "bench_session: cannot read %s\n", image_path.c_str());
+      return 1;
+    }
+    cv::resize(loaded, frame, cv::Size(1920, 1080), 0, 0, cv::INTER_AREA);
+  } else {
+    frame = SyntheticFrame();
+  }
+
+  std::string dir_template = parent + "/bench_session_XXXXXX";
+  if (!::mkdtemp(dir_template.data())) {
+    std::fprintf(stderr, "bench_session: cannot make a temporary folder in %s\n", parent.c_str());
+    return 1;
+  }
+  const std::string dir = dir_template + "/session";
+  SessionHeader header;
+  header.camera.uri = "bench:1080p";
+  header.camera.backend = "bench";
+  CameraIntrinsics k;
+  k.model = "PINHOLE";
+  k.width = 1920;
+  k.height = 1080;
+  k.params = {1500.0, 1500.0, 960.0, 540.0};
+  k.source = "user";
+  header.intrinsics = k;
+  SessionStoreOptions options;
+  options.jpeg_quality = quality;
+  options.checkpoint_every = 1000000;  // manifest rewrites timed separately
+  // The fault hook, called before each write step, doubles as a stopwatch.
+  std::vector<std::pair<viewsphere::SessionWriteStep, Clock::time_point>> marks;
+  options.fault_hook = [&marks](viewsphere::SessionWriteStep step, const std::string&) {
+    marks.emplace_back(step, Clock::now());
+    return 0;
+  };
+  auto store = SessionStore::Create(dir, header, options);
+  if (!store.ok()) {
+    std::fprintf(stderr, "bench_session: %s\n", store.status().ToString().c_str());
+    return 1;
+  }
+
+  std::printf("image: %s, 1920x1080, JPEG quality %d, session in %s\n",
+              image_path.empty() ? "synthetic" : image_path.c_str(), quality, parent.c_str());
+  std::vector<double> save_ms, save_cpu_ms, encode_ms, exif_ms;
+  constexpr int kBeforeFirstStep = viewsphere::kNumSessionWriteSteps;  // encode + EXIF + checksum inside AddShot
+  std::vector<std::vector<double>> step_ms(viewsphere::kNumSessionWriteSteps + 1);
+  size_t bytes = 0;
+  for (int i = 0; i < saves + 2; ++i) {  // 2 warm-up saves
+    cv::Mat shot = frame.clone();
+    cv::putText(shot, std::to_string(i), {40, 80}, cv::FONT_HERSHEY_SIMPLEX, 2.0, cv::Scalar(255, 255, 255), 3);
+    // Encode and EXIF alone, for the breakdown.
+    Clock::time_point t0 = Clock::now();
+    std::vector<uint8_t> encoded;
+    cv::imencode(".jpg", shot, encoded, {cv::IMWRITE_JPEG_QUALITY, quality});
+    Clock::time_point t1 = Clock::now();
+    viewsphere::ExifInfo exif = viewsphere::ExifForIntrinsics(k, 2.0);
+    exif.datetime_original = "2024:01:01 00:00:00";
+    if (!viewsphere::WriteExifToBuffer(exif, &encoded, "bench").ok()) return 1;
+    Clock::time_point t2 = Clock::now();
+    // The whole save as the recorder does it.
+    ShotInput in;
+    in.image = shot;
+    viewsphere::ShotRecord saved;
+    marks.clear();
+    const double cpu0 = ThreadCpuMs();
+    viewsphere::Status status = (*store)->AddShot(in, &saved);
+    Clock::time_point t3 = Clock::now();
+    const double cpu1 = ThreadCpuMs();
+    if (!status.ok()) {
+      std::fprintf(stderr, "bench_session: %s\n", status.ToString().c_str());
+      return 1;
+    }
+    if (i < 2) continue;
+    encode_ms.push_back(Ms(t1 - t0));
+    exif_ms.push_back(Ms(t2 - t1));
+    save_ms.push_back(Ms(t3 - t2));
+    save_cpu_ms.push_back(cpu1 - cpu0);
+    bytes += saved.bytes;
+    // Phase k lasts from the hook call of step k to the next call (or the end).
+    if (!marks.empty()) step_ms[kBeforeFirstStep].push_back(Ms(marks.front().second - t2));
+    for (size_t m = 0; m < marks.size(); ++m)
+      step_ms[static_cast<int>(marks[m].first)].push_back(
+          Ms((m + 1 < marks.size() ? marks[m + 1].second : t3) - marks[m].second));
+  }
+  std::vector<double> checkpoint_ms;
+  for (int i = 0; i < 5; ++i) {
+    Clock::time_point t0 = Clock::now();
+    if (!(*store)->Checkpoint().ok()) return 1;
+    checkpoint_ms.push_back(Ms(Clock::now() - t0));
+  }
+  std::printf("mean JPEG size %.0f kB\n", static_cast<double>(bytes) / static_cast<double>(saves) / 1024.0);
+  Report("  JPEG encode (cv::imencode)", encode_ms);
+  Report("  EXIF (WriteExifToBuffer)", exif_ms);
+  Report("save one shot (AddShot, all of it)", save_ms);
+  Report("  CPU time of that save", save_cpu_ms);
+  Report("  in AddShot: encode + EXIF + checksum", step_ms[kBeforeFirstStep]);
+  for (int k = 0; k < viewsphere::kNumSessionWriteSteps; ++k)
+    if (!step_ms[k].empty())
+      Report(("  in AddShot: " + std::string(viewsphere::SessionWriteStepName(
+                                     static_cast<viewsphere::SessionWriteStep>(k))))
+                 .c_str(),
+             step_ms[k]);
+  Report(("manifest rewrite (" + std::to_string(saves + 2) + " shots)").c_str(), checkpoint_ms);
+  (void)(*store)->Close();
+  std::filesystem::remove_all(dir_template);
+  return 0;
+}
