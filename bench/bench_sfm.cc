@@ -445,6 +445,8 @@ int main(int argc, char** argv) {
   app.add_option("--workdir", workdir, "scratch folder (default: a new folder under /tmp, removed at the end)");
   app.add_flag("--verbose", verbose, "a line per shot and per engine step");
   CLI11_PARSE(app, argc, argv);
+  // A line at a time, also into a file: runs take minutes.
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   if (datasets_root.empty()) datasets_root = std::string(VIEWSPHERE_SOURCE_DIR) + "/../shared/datasets";
 
   bool remove_workdir = false;

@@ -649,8 +649,7 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
     AddToModel(partner, identity);
     AddToModel(shot, shot_from_partner);
     for (const Candidate& c : points) {
-      if (std::max(0.0, TriangulationAngle(center_partner, center_shot, c.xyz)) < options_.min_tri_angle_deg / kRadToDeg)
-        continue;
+      if (TriangulationAngle(center_partner, center_shot, c.xyz) < options_.min_tri_angle_deg / kRadToDeg) continue;
       AddPoint(c.xyz, {{partner_id, c.idx_partner}, {shot->image_id, c.idx_shot}});
     }
     pending_pairs_.erase(PairKey(partner_id, shot->image_id));
@@ -1039,6 +1038,8 @@ Status IncrementalSfm::Remove(const std::string& name) {
       while (!model_.points3D.empty()) DeletePoint(model_.points3D.begin()->first);
       for (auto& [other_id, other] : shots_) other->registered = false;
       model_.images.clear();
+      pending_pairs_.clear();
+      registrations_since_global_ = 0;
     }
     if (!model_.images.count(gauge_pose_image_) || !model_.images.count(gauge_scale_image_)) ChooseGauge();
     if (last_registered_ == id) last_registered_ = 0;

@@ -334,6 +334,8 @@ TEST(IncrementalSfmExifTest, UnknownIntrinsicsComeFromExifAndAreRefined) {
   EXPECT_GE(sfm.NumRegistered(), 5);
   ASSERT_TRUE(sfm.Adjust(AdjustScope::kGlobal).ok());
   const double refined_focal = sfm.model().cameras.at(1).intrinsics.fx();
+  std::printf("focal from EXIF %.1f px, after global adjustment %.1f px, reference 819.2 px\n", exif_focal,
+              refined_focal);
   EXPECT_LT(std::abs(refined_focal - 819.23), std::abs(exif_focal - 819.23))
       << "EXIF focal " << exif_focal << " px, refined " << refined_focal << " px";
   fs::remove_all(dir);

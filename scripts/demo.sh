@@ -5,5 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 SESSION=${SESSION:-demo-session}
-./build/viewsphere record --camera aravis:Fake_1 --session "$SESSION" --count 30
+# The fake camera scrolls its test pattern ~40 px per frame: skip the motion check.
+./build/viewsphere record --camera aravis:Fake_1 --session "$SESSION" --count 30 --interval 0.1 --no-motion-check
 ./build/viewsphere session info "$SESSION"

@@ -214,6 +214,10 @@ TEST(RecordE2eTest, FakeCameraRecordsAndResumes) {
   EXPECT_EQ(b["ok"], true);
   ASSERT_EQ(b["shot_count"], 8);
   for (int i = 0; i < 5; ++i) EXPECT_EQ(b["shots"][i]["checksum"], a["shots"][i]["checksum"]);
+  // The first run had no intrinsics; the second adds them (and says the earlier shots lack them).
+  EXPECT_EQ(a["intrinsics"], nullptr);
+  EXPECT_EQ(b["intrinsics"]["source"], "user");
+  EXPECT_NE(second.err.find("saved without these intrinsics"), std::string::npos) << Describe(second);
 
   // Text form names the camera and every shot.
   RunResult text = RunViewsphere(tmp, {"session", "info", dir});

@@ -12,3 +12,5 @@ add_executable(viewsphere
 target_link_libraries(viewsphere PRIVATE
   viewsphere_guidance viewsphere_recon viewsphere_fixtures viewsphere_capture
   CLI11::CLI11 spdlog::spdlog)
+# build/viewsphere, where the README and scripts expect it.
+set_target_properties(viewsphere PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

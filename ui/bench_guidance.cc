@@ -1,5 +1,6 @@
 #include "ui/bench_guidance.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -219,6 +220,10 @@ class Run {
 void Accumulate(const RunOutcome& run, StrategyFigures* figures) {
   ++figures->runs;
   if (run.completed) {
+    figures->fewest_shots_to_complete = figures->completed_runs == 0
+                                            ? run.shots_to_complete
+                                            : std::min(figures->fewest_shots_to_complete, run.shots_to_complete);
+    figures->most_shots_to_complete = std::max(figures->most_shots_to_complete, run.shots_to_complete);
     ++figures->completed_runs;
     figures->shots_to_complete += run.shots_to_complete;
   }
@@ -260,6 +265,9 @@ nlohmann::json FiguresJson(const StrategyFigures& figures) {
   nlohmann::json j;
   j["completed_runs"] = figures.completed_runs;
   j["shots_to_complete"] = figures.completed_runs > 0 ? nlohmann::json(figures.shots_to_complete) : nlohmann::json(nullptr);
+  j["shots_to_complete_range"] = figures.completed_runs > 0 ? nlohmann::json::array({figures.fewest_shots_to_complete,
+                                                                                    figures.most_shots_to_complete})
+                                                            : nlohmann::json(nullptr);
   j["shots_taken"] = figures.shots_taken;
   j["registered_fraction"] = figures.registered_fraction;
   nlohmann::json rejected = nlohmann::json::object();
@@ -358,8 +366,9 @@ std::string GuidanceBenchText(const GuidanceBenchResult& result) {
   for (const auto& [name, figures] : strategies) {
     text += std::string("\n") + name + "\n";
     if (figures->completed_runs > 0) {
-      std::snprintf(line, sizeof(line), "  complete in %d/%d runs, after %.1f shots on average\n", figures->completed_runs,
-                    figures->runs, figures->shots_to_complete);
+      std::snprintf(line, sizeof(line), "  complete in %d/%d runs, after %.1f shots on average (%d to %d)\n",
+                    figures->completed_runs, figures->runs, figures->shots_to_complete, figures->fewest_shots_to_complete,
+                    figures->most_shots_to_complete);
     } else {
       std::snprintf(line, sizeof(line), "  complete in 0/%d runs (%.1f shots taken on average)\n", figures->runs,
                     figures->shots_taken);

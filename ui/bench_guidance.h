@@ -53,6 +53,8 @@ struct StrategyFigures {
   int runs = 0;
   int completed_runs = 0;
   double shots_to_complete = 0.0;  // mean over the completed runs (meaningless when none completed)
+  int fewest_shots_to_complete = 0;  // range over the completed runs
+  int most_shots_to_complete = 0;
   double shots_taken = 0.0;
   double registered_fraction = 0.0;           // shots registered and kept / shots taken
   std::map<std::string, double> rejected;     // per run, by examination finding

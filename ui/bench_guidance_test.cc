@@ -32,7 +32,9 @@ void ExpectStrategyShape(const nlohmann::json& s, int runs, int max_shots) {
   EXPECT_GE(s["completed_runs"].get<int>(), 0);
   EXPECT_LE(s["completed_runs"].get<int>(), runs);
   EXPECT_EQ(s["shots_to_complete"].is_null(), s["completed_runs"].get<int>() == 0);
-  if (!s["shots_to_complete"].is_null()) EXPECT_LE(s["shots_to_complete"].get<double>(), max_shots);
+  if (!s["shots_to_complete"].is_null()) {
+    EXPECT_LE(s["shots_to_complete"].get<double>(), max_shots);
+  }
   EXPECT_LE(s["shots_taken"].get<double>(), max_shots);
   EXPECT_GE(s["registered_fraction"].get<double>(), 0.0);
   EXPECT_LE(s["registered_fraction"].get<double>(), 1.0);

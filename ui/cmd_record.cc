@@ -149,7 +149,9 @@ void AddRecordCommand(CLI::App* app, CommandContext* context) {
                 "leave exposure, gain, focus and white balance on auto (default: locked for the session)");
   cmd->add_option("--jpeg-quality", options->jpeg_quality, "JPEG quality of the shots, 1..100")
       ->capture_default_str();
-  cmd->add_flag("--keys", options->keys, "shoot when space or enter is pressed in the terminal; q quits");
+  cmd->add_flag("--keys", options->keys,
+                "shoot when space or enter is pressed in the terminal; q quits (from a pipe: the same "
+                "characters, and its end quits)");
   CLI::Option* max_motion =
       cmd->add_option("--max-motion", options->quality.max_motion_px,
                       "quality gate: largest shift between consecutive frames, pixels at 640 px width (checked for "

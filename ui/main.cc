@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "fixtures/synthetic_source.h"
 #include "ui/commands.h"
 
 namespace viewsphere {
@@ -26,6 +27,8 @@ int ReportError(const Status& status) {
 int main(int argc, char** argv) {
   using namespace viewsphere;
   CommandContext context{MakeBuiltinRegistry(), 0};
+  // The synthetic world is a frame source too (demo, tests, benchmarks).
+  context.registry.Register(MakeSyntheticBackend());
   CLI::App app{"viewsphere: guided capture for image-based 3D modeling"};
   app.require_subcommand(1);
   AddCamerasCommand(&app, &context);
