@@ -1,5 +1,7 @@
 #include "recon/colmap_model.h"
 
+#include "recon/colmap_database.h"
+
 #include <array>
 #include <cstdio>
 #include <cstring>
@@ -13,26 +15,6 @@ namespace viewsphere {
 namespace fs = std::filesystem;
 
 namespace {
-
-struct ModelEntry {
-  int id;
-  const char* name;
-};
-// COLMAP 3.8's camera model ids (src/base/camera_models.h).
-constexpr std::array<ModelEntry, 11> kModels = {{
-    {0, "SIMPLE_PINHOLE"},
-    {1, "PINHOLE"},
-    {2, "SIMPLE_RADIAL"},
-    {3, "RADIAL"},
-    {4, "OPENCV"},
-    {5, "OPENCV_FISHEYE"},
-    {6, "FULL_OPENCV"},
-    {7, "FOV"},
-    {8, "SIMPLE_RADIAL_FISHEYE"},
-    {9, "RADIAL_FISHEYE"},
-    {10, "THIN_PRISM_FISHEYE"},
-}};
-constexpr std::array<int, 11> kModelNumParams = {3, 4, 4, 5, 8, 8, 12, 5, 4, 5, 12};
 
 // Little-endian binary reader over a whole file, with bounds checks that
 // name the file and offset instead of reading past the end.
@@ -99,7 +81,7 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
       uint64_t width = 0, height = 0;
       if (!r.Read(&cam.camera_id) || !r.Read(&model_id) || !r.Read(&width) || !r.Read(&height))
         return Corrupt(r.error());
-      std::string name = ColmapModelName(model_id);
+      std::string name = ColmapCameraModelName(model_id);
       if (name.empty()) {
         r.Fail("unknown camera model id " + std::to_string(model_id));
         return Corrupt(r.error());
@@ -107,7 +89,7 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
       cam.intrinsics.model = name;
       cam.intrinsics.width = static_cast<int>(width);
       cam.intrinsics.height = static_cast<int>(height);
-      cam.intrinsics.params.resize(kModelNumParams[model_id]);
+      cam.intrinsics.params.resize(ColmapCameraModelNumParams(model_id));
       for (double& p : cam.intrinsics.params)
         if (!r.Read(&p)) return Corrupt(r.error());
       cam.intrinsics.source = "colmap";
@@ -196,9 +178,9 @@ StatusOr<SparseModel> ReadText(const std::string& dir) {
       ModelCamera cam;
       if (!(s >> cam.camera_id >> cam.intrinsics.model >> cam.intrinsics.width >> cam.intrinsics.height))
         return bad(path, n);
-      int id = ColmapModelId(cam.intrinsics.model);
+      int id = ColmapCameraModelId(cam.intrinsics.model);
       if (id < 0) return Corrupt(path + ": unknown camera model '" + cam.intrinsics.model + "' on line " + std::to_string(n));
-      cam.intrinsics.params.resize(kModelNumParams[id]);
+      cam.intrinsics.params.resize(ColmapCameraModelNumParams(id));
       for (double& p : cam.intrinsics.params)
         if (!(s >> p)) return bad(path, n);
       cam.intrinsics.source = "colmap";
@@ -292,18 +274,6 @@ std::string FormatDouble(double v) {
 
 }  // namespace
 
-int ColmapModelId(const std::string& model_name) {
-  for (const ModelEntry& m : kModels)
-    if (model_name == m.name) return m.id;
-  return -1;
-}
-
-std::string ColmapModelName(int model_id) {
-  for (const ModelEntry& m : kModels)
-    if (m.id == model_id) return m.name;
-  return "";
-}
-
 const ModelImage* SparseModel::FindImageByName(const std::string& name) const {
   for (const auto& [id, image] : images)
     if (image.name == name) return &image;
@@ -342,8 +312,8 @@ Status WriteSparseModel(const SparseModel& model, const std::string& dir, ModelF
   fs::create_directories(dir, ec);
   if (ec) return Status(StatusCode::kIoError, "cannot create " + dir + ": " + ec.message());
   for (const auto& [id, cam] : model.cameras) {
-    int model_id = ColmapModelId(cam.intrinsics.model);
-    if (model_id < 0 || static_cast<int>(cam.intrinsics.params.size()) != kModelNumParams[model_id])
+    int model_id = ColmapCameraModelId(cam.intrinsics.model);
+    if (model_id < 0 || static_cast<int>(cam.intrinsics.params.size()) != ColmapCameraModelNumParams(model_id))
       return Status(StatusCode::kInvalidArgument, "camera " + std::to_string(id) + " has model " +
                                                       cam.intrinsics.model + " with " +
                                                       std::to_string(cam.intrinsics.params.size()) + " parameters");
@@ -353,7 +323,7 @@ Status WriteSparseModel(const SparseModel& model, const std::string& dir, ModelF
     Put(&cameras, static_cast<uint64_t>(model.cameras.size()));
     for (const auto& [id, cam] : model.cameras) {
       Put(&cameras, id);
-      Put(&cameras, static_cast<int32_t>(ColmapModelId(cam.intrinsics.model)));
+      Put(&cameras, static_cast<int32_t>(ColmapCameraModelId(cam.intrinsics.model)));
       Put(&cameras, static_cast<uint64_t>(cam.intrinsics.width));
       Put(&cameras, static_cast<uint64_t>(cam.intrinsics.height));
       for (double p : cam.intrinsics.params) Put(&cameras, p);

@@ -22,11 +22,6 @@ using image_id_t = uint32_t;
 using point3D_id_t = uint64_t;
 constexpr point3D_id_t kInvalidPoint3DId = std::numeric_limits<point3D_id_t>::max();
 
-// COLMAP's numeric model id for a model name ("PINHOLE" -> 1), or -1.
-int ColmapModelId(const std::string& model_name);
-// The model name for a numeric id, or "" when unknown.
-std::string ColmapModelName(int model_id);
-
 struct ModelCamera {
   camera_id_t camera_id = 0;
   CameraIntrinsics intrinsics;  // model, width, height, params

@@ -182,13 +182,5 @@ TEST_F(ColmapModelTest, ValidateFindsBrokenTracks) {
   EXPECT_NE(status.message().find("disagrees"), std::string::npos);
 }
 
-TEST(ColmapModelIdTest, NamesAndIdsAgree) {
-  EXPECT_EQ(ColmapModelId("PINHOLE"), 1);
-  EXPECT_EQ(ColmapModelId("OPENCV"), 4);
-  EXPECT_EQ(ColmapModelName(2), "SIMPLE_RADIAL");
-  EXPECT_EQ(ColmapModelId("nope"), -1);
-  EXPECT_EQ(ColmapModelName(99), "");
-}
-
 }  // namespace
 }  // namespace viewsphere
