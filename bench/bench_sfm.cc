@@ -7,21 +7,21 @@
 //
 //   bench_sfm [--dataset temple|snowmiku|both] [--limit N] [--skip-baseline]
 //             [--cli-steps N] [--workdir DIR] [--verbose]
+#include <time.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
-#include <time.h>
-#include <unistd.h>
-#include <cstdlib>
 
 #include "recon/colmap_model.h"
 #include "recon/colmap_runner.h"
@@ -141,10 +141,13 @@ StatusOr<Dataset> LoadSnowmiku(const std::string& root, int limit) {
   return d;
 }
 
+// Registered shots matched per round beyond the previous ones (see PartnersFor).
+constexpr int kMaxNearPartners = 3;
+
 // The pair policy of the benchmark (the live loop's guidance has its own):
 // the previous 3 shots, plus every registered shot (temple), or registered
 // shots whose viewing direction is within 35 degrees of the last registered
-// shot's, nearest first, at most 5 (a walk around).
+// shot's, nearest first, at most kMaxNearPartners (a walk around).
 std::vector<std::string> PartnersFor(const IncrementalSfm& sfm, const Dataset& dataset,
                                      const std::vector<std::string>& previous, const std::string& last_registered) {
   std::vector<std::string> partners = previous;
@@ -163,7 +166,7 @@ std::vector<std::string> PartnersFor(const IncrementalSfm& sfm, const Dataset& d
     if (angle < 35.0 * M_PI / 180.0) near.push_back({angle, image.name});
   }
   std::sort(near.begin(), near.end());
-  for (size_t i = 0; i < near.size() && i < 5; ++i) partners.push_back(near[i].second);
+  for (size_t i = 0; i < near.size() && static_cast<int>(i) < kMaxNearPartners; ++i) partners.push_back(near[i].second);
   return partners;
 }
 
@@ -220,9 +223,9 @@ StatusOr<EngineRun> RunEngine(const Dataset& dataset, const std::string& workspa
     run.extraction_s.push_back(added->extraction_s);
     names.push_back(added->name);
     if (verbose)
-      std::printf("  shot %3zu %-24s %-20s %6.0f ms wall %6.0f ms cpu (%d registered)\n", i + 1,
-                  added->name.c_str(), RegisterOutcomeName(result->outcome), 1000 * run.latency_s.back(),
-                  1000 * run.cpu_s.back(), sfm.NumRegistered());
+      std::printf("  shot %3zu %-24s %-20s %6.0f ms wall %6.0f ms cpu (%d registered)\n", i + 1, added->name.c_str(),
+                  RegisterOutcomeName(result->outcome), 1000 * run.latency_s.back(), 1000 * run.cpu_s.back(),
+                  sfm.NumRegistered());
   }
   run.registered_in_order = sfm.NumRegistered();
   const auto retry_start = std::chrono::steady_clock::now();
@@ -378,9 +381,9 @@ Status RunCliSteps(const Dataset& dataset, const std::string& workspace, int bas
     const std::string triangulated = workspace + "/sparse/tri" + std::to_string(i);
     const std::string adjusted = workspace + "/sparse/ba" + std::to_string(i);
     for (const std::string& d : {registered, triangulated, adjusted}) fs::create_directories(d);
-    r = runner.Run(Concat({"image_registrator", "--database_path", database, "--input_path", model, "--output_path",
-                           registered},
-                          FixedIntrinsicsArgs("Mapper.ba_")));
+    r = runner.Run(
+        Concat({"image_registrator", "--database_path", database, "--input_path", model, "--output_path", registered},
+               FixedIntrinsicsArgs("Mapper.ba_")));
     if (!r.ok()) return r.status();
     const double t_register = r->wall_s;
     r = runner.Run(Concat({"point_triangulator", "--database_path", database, "--image_path", dataset.image_dir,
@@ -408,19 +411,21 @@ void PrintEngine(const Dataset& dataset, const EngineRun& run) {
   std::printf("  engine: %zu shots, per-shot latency median %.0f ms, p90 %.0f ms, max %.0f ms, slope %.1f ms/shot\n",
               run.latency_s.size(), 1000 * Percentile(run.latency_s, 0.5), 1000 * Percentile(run.latency_s, 0.9),
               1000 * Percentile(run.latency_s, 1.0), 1000 * Slope(index, run.latency_s));
-  std::printf("          process CPU time per shot (all threads): median %.0f ms, p90 %.0f ms, max %.0f ms, slope %.1f "
-              "ms/shot\n",
-              1000 * Percentile(run.cpu_s, 0.5), 1000 * Percentile(run.cpu_s, 0.9), 1000 * Percentile(run.cpu_s, 1.0),
-              1000 * Slope(index, run.cpu_s));
-  std::printf("          SIFT median %.0f ms; totals: extraction %.1f s, matching %.1f s, verification %.1f s, "
-              "registration %.1f s, triangulation %.1f s, local BA %.1f s, global BA %.1f s, database %.1f s\n",
-              1000 * Percentile(run.extraction_s, 0.5), run.timings.extraction_s, run.timings.matching_s,
-              run.timings.verification_s, run.timings.registration_s, run.timings.triangulation_s,
-              run.timings.local_ba_s, run.timings.global_ba_s, run.timings.database_s);
-  std::printf("          registered %d/%zu (%d in capture order, the rest in a retry pass of %.1f s); final global BA "
-              "%.2f s; total %.1f s\n",
-              run.registered, dataset.images.size(), run.registered_in_order, run.retry_s, run.final_ba_s,
-              run.total_s);
+  std::printf(
+      "          process CPU time per shot (all threads): median %.0f ms, p90 %.0f ms, max %.0f ms, slope %.1f "
+      "ms/shot\n",
+      1000 * Percentile(run.cpu_s, 0.5), 1000 * Percentile(run.cpu_s, 0.9), 1000 * Percentile(run.cpu_s, 1.0),
+      1000 * Slope(index, run.cpu_s));
+  std::printf(
+      "          SIFT median %.0f ms; totals: extraction %.1f s, matching %.1f s, verification %.1f s, "
+      "registration %.1f s, triangulation %.1f s, local BA %.1f s, global BA %.1f s, database %.1f s\n",
+      1000 * Percentile(run.extraction_s, 0.5), run.timings.extraction_s, run.timings.matching_s,
+      run.timings.verification_s, run.timings.registration_s, run.timings.triangulation_s, run.timings.local_ba_s,
+      run.timings.global_ba_s, run.timings.database_s);
+  std::printf(
+      "          registered %d/%zu (%d in capture order, the rest in a retry pass of %.1f s); final global BA "
+      "%.2f s; total %.1f s\n",
+      run.registered, dataset.images.size(), run.registered_in_order, run.retry_s, run.final_ba_s, run.total_s);
   if (run.errors)
     std::printf("          vs reference: median rotation error %.3f°, max %.3f° (%d images)\n",
                 run.errors->median_rotation_deg, run.errors->max_rotation_deg, run.errors->num_compared);
@@ -437,7 +442,8 @@ int main(int argc, char** argv) {
   bool skip_baseline = false;
   int cli_steps = 0;
   bool verbose = false;
-  app.add_option("--dataset", dataset_name, "temple, snowmiku or both")->check(CLI::IsMember({"temple", "snowmiku", "both"}));
+  app.add_option("--dataset", dataset_name, "temple, snowmiku or both")
+      ->check(CLI::IsMember({"temple", "snowmiku", "both"}));
   app.add_option("--datasets", datasets_root, "datasets folder (default: <source>/../shared/datasets)");
   app.add_option("--limit", limit, "snowmiku: only the first N frames (0 = all 97)");
   app.add_flag("--skip-baseline", skip_baseline, "skip COLMAP's exhaustive pipeline (~10 min on all of snowmiku)");
@@ -499,11 +505,12 @@ int main(int argc, char** argv) {
                      baseline.status().ToString().c_str());
         exit_code = 1;
       } else {
-        std::printf("  COLMAP exhaustive: extraction %.1f s + matching %.1f s + mapper %.1f s = %.1f s, registered "
-                    "%d/%zu",
-                    baseline->extraction_s, baseline->matching_s, baseline->mapping_s,
-                    baseline->extraction_s + baseline->matching_s + baseline->mapping_s, baseline->registered,
-                    dataset.images.size());
+        std::printf(
+            "  COLMAP exhaustive: extraction %.1f s + matching %.1f s + mapper %.1f s = %.1f s, registered "
+            "%d/%zu",
+            baseline->extraction_s, baseline->matching_s, baseline->mapping_s,
+            baseline->extraction_s + baseline->matching_s + baseline->mapping_s, baseline->registered,
+            dataset.images.size());
         if (baseline->errors)
           std::printf(", median rotation error %.3f°, max %.3f°", baseline->errors->median_rotation_deg,
                       baseline->errors->max_rotation_deg);

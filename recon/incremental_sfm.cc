@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -47,7 +46,9 @@ double Median(std::vector<double> values) {
   return values[mid];
 }
 
-std::pair<image_id_t, image_id_t> PairKey(image_id_t a, image_id_t b) { return a < b ? std::pair(a, b) : std::pair(b, a); }
+std::pair<image_id_t, image_id_t> PairKey(image_id_t a, image_id_t b) {
+  return a < b ? std::pair(a, b) : std::pair(b, a);
+}
 
 }  // namespace
 
@@ -72,10 +73,14 @@ struct IncrementalSfm::Pair {
 
 const char* RegisterOutcomeName(RegisterOutcome outcome) {
   switch (outcome) {
-    case RegisterOutcome::kRegistered: return "registered";
-    case RegisterOutcome::kInitialized: return "initialized";
-    case RegisterOutcome::kWaitingForBaseline: return "waiting for baseline";
-    case RegisterOutcome::kNotRegistered: return "not registered";
+    case RegisterOutcome::kRegistered:
+      return "registered";
+    case RegisterOutcome::kInitialized:
+      return "initialized";
+    case RegisterOutcome::kWaitingForBaseline:
+      return "waiting for baseline";
+    case RegisterOutcome::kNotRegistered:
+      return "not registered";
   }
   return "unknown";
 }
@@ -123,17 +128,15 @@ void IncrementalSfm::Progress(const std::string& line) const {
   if (options_.on_progress) options_.on_progress(line);
 }
 
-std::string IncrementalSfm::DatabasePath() const {
-  return (fs::path(options_.workspace_dir) / "database.db").string();
-}
+std::string IncrementalSfm::DatabasePath() const { return (fs::path(options_.workspace_dir) / "database.db").string(); }
 
 Status IncrementalSfm::Begin() {
   if (begun_) return Status(StatusCode::kFailedPrecondition, "IncrementalSfm::Begin was already called");
   std::error_code ec;
   fs::create_directories(options_.workspace_dir, ec);
   if (ec)
-    return Status(StatusCode::kIoError, "cannot create the workspace " + options_.workspace_dir + ": " +
-                                            ec.message() + "; choose a writable folder");
+    return Status(StatusCode::kIoError, "cannot create the workspace " + options_.workspace_dir + ": " + ec.message() +
+                                            "; choose a writable folder");
   StatusOr<SfmDatabase> database = SfmDatabase::Create(DatabasePath());
   if (!database.ok()) return database.status();
   database_ = std::make_unique<SfmDatabase>(std::move(database).value());
@@ -229,12 +232,12 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path)
   if (options_.image_root.empty()) {
     name = fs::path(image_path).filename().string();
   } else {
-    const fs::path relative = fs::path(image_path).lexically_normal().lexically_relative(
-        fs::path(options_.image_root).lexically_normal());
+    const fs::path relative =
+        fs::path(image_path).lexically_normal().lexically_relative(fs::path(options_.image_root).lexically_normal());
     if (relative.empty() || *relative.begin() == "..")
-      return Status(StatusCode::kInvalidArgument,
-                    "shot " + image_path + " is not inside the image root " + options_.image_root +
-                        "; put the shots under it or leave image_root empty");
+      return Status(StatusCode::kInvalidArgument, "shot " + image_path + " is not inside the image root " +
+                                                      options_.image_root +
+                                                      "; put the shots under it or leave image_root empty");
     name = relative.string();
   }
   if (ids_by_name_.count(name))
@@ -318,7 +321,8 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
       pair->image_id2 = second->image_id;
       {
         ScopedTimer timer(&matching_s[i]);
-        raw_matches[i] = MatchSiftFeatures(first->features.descriptors, second->features.descriptors, options_.matching);
+        raw_matches[i] =
+            MatchSiftFeatures(first->features.descriptors, second->features.descriptors, options_.matching);
       }
       pair->num_matches = static_cast<int>(raw_matches[i].size());
       {
@@ -535,9 +539,10 @@ void IncrementalSfm::DeleteObservation(image_id_t image_id, uint32_t point2D_idx
   point2D.point3D_id = kInvalidPoint3DId;
   ModelPoint3D& point = model_.points3D.at(point_id);
   auto& track = point.track;
-  track.erase(std::remove_if(track.begin(), track.end(),
-                             [&](const TrackElement& e) { return e.image_id == image_id && e.point2D_idx == point2D_idx; }),
-              track.end());
+  track.erase(
+      std::remove_if(track.begin(), track.end(),
+                     [&](const TrackElement& e) { return e.image_id == image_id && e.point2D_idx == point2D_idx; }),
+      track.end());
   if (track.size() < 2) DeletePoint(point_id);
 }
 
@@ -550,7 +555,8 @@ bool IncrementalSfm::ImageObserves(image_id_t image_id, point3D_id_t point_id) c
 void IncrementalSfm::UpdatePointError(point3D_id_t point_id) {
   ModelPoint3D& point = model_.points3D.at(point_id);
   double sum = 0.0;
-  for (const TrackElement& element : point.track) sum += ObservationError(element.image_id, element.point2D_idx, point.xyz);
+  for (const TrackElement& element : point.track)
+    sum += ObservationError(element.image_id, element.point2D_idx, point.xyz);
   point.error = point.track.empty() ? -1.0 : sum / point.track.size();
 }
 
@@ -595,7 +601,8 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
       best_inliers = inliers;
       best_name = shots_.at(partner_id)->name;
     }
-    if (pair->geometry.verified && inliers >= options_.init_min_num_inliers) candidates.push_back({inliers, partner_id});
+    if (pair->geometry.verified && inliers >= options_.init_min_num_inliers)
+      candidates.push_back({inliers, partner_id});
   }
   std::sort(candidates.begin(), candidates.end(), std::greater<>());
 
@@ -640,8 +647,8 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
     const bool enough_points = static_cast<int>(points.size()) >= options_.init_min_num_inliers / 2;
     if (!enough_points || median_angle < min_angle || homography_ratio > options_.init_max_homography_ratio) {
       if (!first_rejection)
-        first_rejection = Rejection{partner->name, median_angle * kRadToDeg, homography_ratio,
-                                    static_cast<int>(points.size())};
+        first_rejection =
+            Rejection{partner->name, median_angle * kRadToDeg, homography_ratio, static_cast<int>(points.size())};
       continue;
     }
 
@@ -730,8 +737,7 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
     if (best_inliers < options_.min_inliers_to_register) {
       result.message = shot->name + " matches no shot of the model well (best " + std::to_string(best_inliers) +
                        " inlier matches" + (best_name.empty() ? std::string() : " with " + best_name) + ", need " +
-                       std::to_string(options_.min_inliers_to_register) +
-                       "); take it closer to the earlier shots";
+                       std::to_string(options_.min_inliers_to_register) + "); take it closer to the earlier shots";
     } else {
       result.message = shot->name + " matches " + best_name + " (" + std::to_string(best_inliers) +
                        " inlier matches) but sees only " + std::to_string(shot->last_correspondences) +
@@ -757,10 +763,9 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
   const int needed = std::max(options_.min_inliers_to_register,
                               static_cast<int>(std::ceil(options_.min_inlier_ratio * shot->last_correspondences)));
   if (!pose.found || shot->last_pose_inliers < needed) {
-    result.message = shot->name + ": no camera pose agrees with its " +
-                     std::to_string(shot->last_correspondences) + " matches to model points (" +
-                     std::to_string(shot->last_pose_inliers) + " agree, need " + std::to_string(needed) +
-                     "); re-take it closer to the earlier shots, sharp and well lit";
+    result.message = shot->name + ": no camera pose agrees with its " + std::to_string(shot->last_correspondences) +
+                     " matches to model points (" + std::to_string(shot->last_pose_inliers) + " agree, need " +
+                     std::to_string(needed) + "); re-take it closer to the earlier shots, sharp and well lit";
     return result;
   }
 
@@ -776,7 +781,8 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
   }
   for (const auto& [feature, candidate] : best_for_feature) {
     const point3D_id_t point = candidate.second;
-    if (model_.points3D.count(point) && !ImageObserves(shot->image_id, point)) AddObservation(point, shot->image_id, feature);
+    if (model_.points3D.count(point) && !ImageObserves(shot->image_id, point))
+      AddObservation(point, shot->image_id, feature);
   }
   result.outcome = RegisterOutcome::kRegistered;
   result.num_inliers = shot->last_pose_inliers;
@@ -830,9 +836,9 @@ Status IncrementalSfm::Triangulate() {
     if (model_.images.count(a) && model_.images.count(b)) TriangulatePair(a, b);
   }
   if (!pending.empty())
-    Progress("triangulated " + std::to_string(pending.size()) + " pairs: " +
-             std::to_string(static_cast<long>(model_.points3D.size()) - static_cast<long>(before)) + " new points, " +
-             std::to_string(model_.points3D.size()) + " in all");
+    Progress("triangulated " + std::to_string(pending.size()) +
+             " pairs: " + std::to_string(static_cast<long>(model_.points3D.size()) - static_cast<long>(before)) +
+             " new points, " + std::to_string(model_.points3D.size()) + " in all");
   return Status::Ok();
 }
 
@@ -865,9 +871,9 @@ int IncrementalSfm::FilterPoints(const std::set<point3D_id_t>& points, bool all)
     for (size_t i = 0; i < track.size() && max_angle < min_angle; ++i) {
       const Eigen::Vector3d ci = CameraCenter(model_.images.at(track[i].image_id).cam_from_world);
       for (size_t j = i + 1; j < track.size(); ++j)
-        max_angle = std::max(max_angle, TriangulationAngle(
-                                            ci, CameraCenter(model_.images.at(track[j].image_id).cam_from_world),
-                                            it->second.xyz));
+        max_angle = std::max(
+            max_angle,
+            TriangulationAngle(ci, CameraCenter(model_.images.at(track[j].image_id).cam_from_world), it->second.xyz));
     }
     if (max_angle < min_angle) {
       removed += static_cast<int>(track.size());
@@ -936,7 +942,8 @@ Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
     }
   }
   char line[256];
-  std::snprintf(line, sizeof(line), "%s bundle adjustment: %d images, %d points, rms %.2f -> %.2f px, %d observations filtered",
+  std::snprintf(line, sizeof(line),
+                "%s bundle adjustment: %d images, %d points, rms %.2f -> %.2f px, %d observations filtered",
                 scope == AdjustScope::kGlobal ? "global" : "local", summary->num_variable_images,
                 summary->num_variable_points, summary->initial_rms_px, summary->final_rms_px, removed);
   Progress(line);
@@ -966,8 +973,10 @@ Status IncrementalSfm::AdjustWithColmap() {
                   "COLMAP bundle adjustment failed, the model is unchanged: " + run.status().message());
   StatusOr<SparseModel> adjusted = ReadSparseModel(output.string());
   if (!adjusted.ok())
-    return Status(adjusted.status().code(), "COLMAP bundle adjustment wrote no readable model, the model is "
-                                            "unchanged: " + adjusted.status().message());
+    return Status(adjusted.status().code(),
+                  "COLMAP bundle adjustment wrote no readable model, the model is "
+                  "unchanged: " +
+                      adjusted.status().message());
   // Take poses, points and intrinsics; the tracks stay ours.
   if (adjusted->images.size() != model_.images.size() || adjusted->points3D.size() != model_.points3D.size())
     return Status(StatusCode::kCorrupt, "COLMAP bundle adjustment returned " + std::to_string(adjusted->images.size()) +
@@ -976,12 +985,12 @@ Status IncrementalSfm::AdjustWithColmap() {
                                             std::to_string(model_.points3D.size()) + "; the model is unchanged");
   for (const auto& [id, image] : model_.images)
     if (!adjusted->images.count(id))
-      return Status(StatusCode::kCorrupt, "COLMAP bundle adjustment lost image " + image.name +
-                                              "; the model is unchanged");
+      return Status(StatusCode::kCorrupt,
+                    "COLMAP bundle adjustment lost image " + image.name + "; the model is unchanged");
   for (const auto& [id, point] : model_.points3D)
     if (!adjusted->points3D.count(id))
-      return Status(StatusCode::kCorrupt, "COLMAP bundle adjustment lost point " + std::to_string(id) +
-                                              "; the model is unchanged");
+      return Status(StatusCode::kCorrupt,
+                    "COLMAP bundle adjustment lost point " + std::to_string(id) + "; the model is unchanged");
   for (auto& [id, image] : model_.images) image.cam_from_world = adjusted->images.at(id).cam_from_world;
   for (auto& [id, point] : model_.points3D) point.xyz = adjusted->points3D.at(id).xyz;
   if (refine) {

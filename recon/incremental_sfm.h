@@ -62,9 +62,9 @@ struct IncrementalSfmOptions {
   // GlobalAdjustDue()); 0 = never due.
   int global_ba_every = 10;
 
-  SiftOptions sift;               // extraction (max_image_size, max_num_features, thresholds)
-  SiftMatchOptions matching;      // ratio test, distance, cross check
-  TwoViewOptions two_view;        // essential-matrix verification of each pair
+  SiftOptions sift;           // extraction (max_image_size, max_num_features, thresholds)
+  SiftMatchOptions matching;  // ratio test, distance, cross check
+  TwoViewOptions two_view;    // essential-matrix verification of each pair
 
   // Initialization from two shots: at least this many verified inliers ...
   int init_min_num_inliers = 100;
@@ -110,21 +110,21 @@ struct ShotMatchStatistics {
   struct Partner {
     std::string name;
     image_id_t image_id = 0;
-    int num_matches = 0;    // raw descriptor matches
-    int num_inliers = 0;    // verified by the essential matrix
+    int num_matches = 0;      // raw descriptor matches
+    int num_inliers = 0;      // verified by the essential matrix
     bool registered = false;  // the partner is in the model
   };
   std::string name;
   image_id_t image_id = 0;
   int num_keypoints = 0;
-  std::vector<Partner> partners;      // every shot it was matched with, in match order
-  int best_inlier_matches = 0;        // inliers to the best-matching registered shot (any shot before a model)
-  std::string best_match_name;        // that shot ("" when none matched)
-  image_id_t best_match_image_id = 0;
-  int correspondences_2d3d = 0;       // its features matched to existing 3D points (at the last attempt)
-  int pose_inliers = 0;               // PnP inliers at the last attempt
+  std::vector<Partner> partners;       // every shot it was matched with, in match order
+  int best_inlier_matches = 0;         // inliers to the best-matching registered shot (any shot before a model)
+  std::string best_match_name;         // that shot ("" when none matched)
+  image_id_t best_match_image_id = 0;  // 0 when none (guidance uses kInvalidImageId)
+  int correspondences_2d3d = 0;        // its features matched to existing 3D points (at the last attempt)
+  int pose_inliers = 0;                // PnP inliers at the last attempt
   bool registered = false;
-  int num_points3D = 0;               // its features in the model's points
+  int num_points3D = 0;  // its features in the model's points
 };
 
 enum class RegisterOutcome {

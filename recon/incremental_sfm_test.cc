@@ -6,17 +6,16 @@
 // scene, removal, and colmap failing or hanging.
 #include "recon/incremental_sfm.h"
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <sstream>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <opencv2/imgcodecs.hpp>
 
 #include "recon/colmap_database.h"
 #include "recon/sfm_eval.h"
@@ -160,8 +159,8 @@ TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
   ColmapRunnerOptions runner_options;
   runner_options.timeout = std::chrono::seconds(120);
   ColmapRunner runner(runner_options);
-  StatusOr<ColmapRunResult> converted = runner.Run(
-      {"model_converter", "--input_path", model_dir, "--output_path", text_dir, "--output_type", "TXT"});
+  StatusOr<ColmapRunResult> converted =
+      runner.Run({"model_converter", "--input_path", model_dir, "--output_path", text_dir, "--output_type", "TXT"});
   ASSERT_TRUE(converted.ok()) << converted.status().ToString();
   // Image names in COLMAP's own text output are the input file names.
   std::set<std::string> names;
@@ -185,11 +184,10 @@ TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
   // pairs) together with the model: ids, names and keypoint counts agree.
   const std::string triangulated = *workspace_ + "/triangulated";
   fs::create_directories(triangulated);
-  StatusOr<ColmapRunResult> run = runner.Run({"point_triangulator", "--database_path", sfm_->DatabasePath(),
-                                              "--image_path", kTempleDir, "--input_path", model_dir, "--output_path",
-                                              triangulated, "--Mapper.ba_refine_focal_length", "0",
-                                              "--Mapper.ba_refine_principal_point", "0",
-                                              "--Mapper.ba_refine_extra_params", "0"});
+  StatusOr<ColmapRunResult> run =
+      runner.Run({"point_triangulator", "--database_path", sfm_->DatabasePath(), "--image_path", kTempleDir,
+                  "--input_path", model_dir, "--output_path", triangulated, "--Mapper.ba_refine_focal_length", "0",
+                  "--Mapper.ba_refine_principal_point", "0", "--Mapper.ba_refine_extra_params", "0"});
   ASSERT_TRUE(run.ok()) << run.status().ToString();
   StatusOr<SparseModel> retriangulated = ReadSparseModel(triangulated);
   ASSERT_TRUE(retriangulated.ok()) << retriangulated.status().ToString();
@@ -318,8 +316,8 @@ TEST(IncrementalSfmExifTest, UnknownIntrinsicsComeFromExifAndAreRefined) {
   ASSERT_TRUE(sfm.Begin().ok());
   const std::string images = kDatasets + "/snowmiku_plush/images_quarter/";
   std::vector<std::string> names;
-  for (const char* name : {"20240212_003919.jpg", "20240212_003920.jpg", "20240212_003921.jpg",
-                           "20240212_003922.jpg", "20240212_003923.jpg", "20240212_003924.jpg"}) {
+  for (const char* name : {"20240212_003919.jpg", "20240212_003920.jpg", "20240212_003921.jpg", "20240212_003922.jpg",
+                           "20240212_003923.jpg", "20240212_003924.jpg"}) {
     StatusOr<ImageAddResult> added = sfm.AddImage(images + name);
     ASSERT_TRUE(added.ok()) << added.status().ToString();
     const std::vector<std::string> previous(names.end() - std::min<size_t>(3, names.size()), names.end());
@@ -399,9 +397,9 @@ TEST_F(TempleOutcomesTest, ColmapFailureOrTimeoutLeavesModelAndWorkspaceIntact) 
   // The real colmap then adjusts the same model; the poses move only a little.
   ASSERT_TRUE(sfm_->Adjust(AdjustScope::kColmap).ok());
   for (const auto& [id, image] : before.images)
-    EXPECT_LT(sfm_->model().images.at(id).cam_from_world.rotation.angularDistance(image.cam_from_world.rotation) * 180 /
-                  M_PI,
-              0.5);
+    EXPECT_LT(
+        sfm_->model().images.at(id).cam_from_world.rotation.angularDistance(image.cam_from_world.rotation) * 180 / M_PI,
+        0.5);
   EXPECT_TRUE(sfm_->model().Validate().ok());
 }
 

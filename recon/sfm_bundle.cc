@@ -1,12 +1,12 @@
 #include "recon/sfm_bundle.h"
 
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <map>
-
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
 
 #include "recon/sfm_camera.h"
 
@@ -46,11 +46,16 @@ ceres::CostFunction* MakeCost(SfmCameraModel model, const Eigen::Vector2d& obser
 
 ceres::CostFunction* MakeCost(SfmCameraModel model, const Eigen::Vector2d& observed) {
   switch (model) {
-    case SfmCameraModel::kSimplePinhole: return MakeCost<3>(model, observed);
-    case SfmCameraModel::kPinhole: return MakeCost<4>(model, observed);
-    case SfmCameraModel::kSimpleRadial: return MakeCost<4>(model, observed);
-    case SfmCameraModel::kRadial: return MakeCost<5>(model, observed);
-    case SfmCameraModel::kOpenCv: return MakeCost<8>(model, observed);
+    case SfmCameraModel::kSimplePinhole:
+      return MakeCost<3>(model, observed);
+    case SfmCameraModel::kPinhole:
+      return MakeCost<4>(model, observed);
+    case SfmCameraModel::kSimpleRadial:
+      return MakeCost<4>(model, observed);
+    case SfmCameraModel::kRadial:
+      return MakeCost<5>(model, observed);
+    case SfmCameraModel::kOpenCv:
+      return MakeCost<8>(model, observed);
   }
   return nullptr;
 }
@@ -192,8 +197,8 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
       problem.SetParameterBlockConstant(params.data());
     } else {
       const SfmCameraModel camera_model = *SfmCameraModelFromName(model->cameras.at(camera_id).intrinsics.model);
-      problem.SetManifold(params.data(),
-                          new ceres::SubsetManifold(static_cast<int>(params.size()), PrincipalPointIndices(camera_model)));
+      problem.SetManifold(params.data(), new ceres::SubsetManifold(static_cast<int>(params.size()),
+                                                                   PrincipalPointIndices(camera_model)));
     }
   }
   summary.num_variable_points = static_cast<int>(used_points.size());
@@ -205,8 +210,7 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
   solver_options.gradient_tolerance = 1e-10;
   solver_options.parameter_tolerance = 1e-8;
   solver_options.num_threads = options.num_threads;
-  solver_options.linear_solver_type =
-      summary.num_variable_images <= 40 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
+  solver_options.linear_solver_type = summary.num_variable_images <= 40 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   solver_options.minimizer_progress_to_stdout = false;
   solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary ceres_summary;
@@ -218,8 +222,8 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
   summary.usable = ceres_summary.IsSolutionUsable();
   if (!summary.usable) {
     for (const auto& [id, xyz] : before) model->points3D.at(id).xyz = xyz;
-    return Status(StatusCode::kInternal, "bundle adjustment failed (" + ceres_summary.message +
-                                             "); the model keeps its previous values");
+    return Status(StatusCode::kInternal,
+                  "bundle adjustment failed (" + ceres_summary.message + "); the model keeps its previous values");
   }
   for (const auto& [image_id, pose] : poses) {
     Rigid3d& cam_from_world = model->images.at(image_id).cam_from_world;

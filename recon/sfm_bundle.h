@@ -28,7 +28,7 @@ struct BundleAdjustmentOptions {
 
 // Which parameters move. Points observed by no variable image stay fixed.
 struct BundleAdjustmentConfig {
-  std::set<image_id_t> variable_images;  // poses that move
+  std::set<image_id_t> variable_images;    // poses that move
   std::set<point3D_id_t> variable_points;  // empty with all_points: every point
   bool all_points = false;
   // The gauge: this image's pose stays fixed (when variable) ...
@@ -40,14 +40,14 @@ struct BundleAdjustmentConfig {
 };
 
 struct BundleAdjustmentSummary {
-  int num_residuals = 0;      // observations used
+  int num_residuals = 0;  // observations used
   int num_variable_images = 0;
   int num_variable_points = 0;
   double initial_rms_px = 0.0;
   double final_rms_px = 0.0;
   int iterations = 0;
   double seconds = 0.0;
-  bool usable = false;        // Ceres ended with a usable solution (converged or out of iterations)
+  bool usable = false;  // Ceres ended with a usable solution (converged or out of iterations)
 };
 
 // Adjusts `model` in place. kInternal when Ceres fails (the model keeps its values).

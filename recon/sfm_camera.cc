@@ -25,8 +25,7 @@ Status CheckSfmCamera(const CameraIntrinsics& intrinsics) {
 
 double SfmMeanFocal(const CameraIntrinsics& intrinsics) { return 0.5 * (intrinsics.fx() + intrinsics.fy()); }
 
-Eigen::Vector2d SfmProject(SfmCameraModel model, const std::vector<double>& params,
-                           const Eigen::Vector2d& normalized) {
+Eigen::Vector2d SfmProject(SfmCameraModel model, const std::vector<double>& params, const Eigen::Vector2d& normalized) {
   Eigen::Vector2d pixel;
   SfmNormalizedToPixel(model, params.data(), normalized.x(), normalized.y(), &pixel.x(), &pixel.y());
   return pixel;

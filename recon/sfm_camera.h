@@ -5,11 +5,10 @@
 // the undistorted ray in the camera frame.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "capture/intrinsics.h"
 #include "capture/status.h"

@@ -188,8 +188,7 @@ Status SfmDatabase::WriteFeatures(image_id_t image_id, const SiftFeatures& featu
   return StepDone(db_, stmt.get(), path_, "descriptors of image " + std::to_string(image_id));
 }
 
-Status SfmDatabase::WriteMatches(image_id_t image_id1, image_id_t image_id2,
-                                 const std::vector<FeatureMatch>& matches) {
+Status SfmDatabase::WriteMatches(image_id_t image_id1, image_id_t image_id2, const std::vector<FeatureMatch>& matches) {
   VS_CHECK(db_);
   VS_CHECK(image_id1 != image_id2);
   const std::vector<uint32_t> data = MatchBlob(matches, image_id1 > image_id2);
@@ -211,9 +210,8 @@ Status SfmDatabase::WriteTwoViewGeometry(image_id_t image_id1, image_id_t image_
   // other: transpose / invert them when the ids come swapped.
   const Eigen::Matrix3d F = swapped ? Eigen::Matrix3d(geometry.F.transpose()) : geometry.F;
   const Eigen::Matrix3d E = swapped ? Eigen::Matrix3d(geometry.E.transpose()) : geometry.E;
-  const Eigen::Matrix3d H = swapped && std::abs(geometry.H.determinant()) > 1e-12
-                                ? Eigen::Matrix3d(geometry.H.inverse())
-                                : geometry.H;
+  const Eigen::Matrix3d H =
+      swapped && std::abs(geometry.H.determinant()) > 1e-12 ? Eigen::Matrix3d(geometry.H.inverse()) : geometry.H;
   const Rigid3d pose = swapped ? geometry.cam2_from_cam1.Inverse() : geometry.cam2_from_cam1;
   const std::vector<double> f = RowMajor(F), e = RowMajor(E), h = RowMajor(H);
   const double qvec[4] = {pose.rotation.w(), pose.rotation.x(), pose.rotation.y(), pose.rotation.z()};

@@ -8,10 +8,9 @@
 //   geometry's F, E, H row-major 3x3 doubles, qvec (w,x,y,z) and tvec.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "capture/geometry.h"
 #include "capture/intrinsics.h"
@@ -25,12 +24,12 @@ namespace viewsphere {
 
 // A verified image pair as stored in two_view_geometries.
 struct DatabaseTwoViewGeometry {
-  int config = 0;                       // COLMAP's TwoViewGeometry type (2 = calibrated)
-  std::vector<FeatureMatch> inliers;    // idx1 in the pair's first (smaller id) image
+  int config = 0;                     // COLMAP's TwoViewGeometry type (2 = calibrated)
+  std::vector<FeatureMatch> inliers;  // idx1 in the pair's first (smaller id) image
   Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-  Rigid3d cam2_from_cam1;               // relative pose (unit baseline)
+  Rigid3d cam2_from_cam1;  // relative pose (unit baseline)
 };
 
 class SfmDatabase {

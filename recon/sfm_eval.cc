@@ -1,12 +1,11 @@
 #include "recon/sfm_eval.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <sstream>
-
-#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 namespace viewsphere {
 
@@ -58,8 +57,8 @@ StatusOr<PoseErrors> ComparePoses(const std::map<std::string, Rigid3d>& estimate
   std::vector<double> rotations, positions;
   for (size_t i = 0; i < names.size(); ++i) {
     // cam_from_reference = cam_from_estimate * estimate_from_reference.
-    const Eigen::Matrix3d R_est = estimated.at(names[i]).rotation.toRotationMatrix() *
-                                  errors.alignment.rotation.transpose();
+    const Eigen::Matrix3d R_est =
+        estimated.at(names[i]).rotation.toRotationMatrix() * errors.alignment.rotation.transpose();
     const Eigen::Matrix3d R_ref = reference.at(names[i]).rotation.toRotationMatrix();
     const Eigen::AngleAxisd difference(R_ref.transpose() * R_est);
     const double rotation_deg = std::abs(difference.angle()) * 180.0 / M_PI;
@@ -88,8 +87,8 @@ StatusOr<std::map<std::string, MiddleburyCamera>> ReadMiddleburyCameras(const st
     in >> name;
     for (double& x : v) in >> x;
     if (!in)
-      return Status(StatusCode::kCorrupt, path + ": line " + std::to_string(i + 2) +
-                                              " must be 'name k11..k33 r11..r33 t1 t2 t3'");
+      return Status(StatusCode::kCorrupt,
+                    path + ": line " + std::to_string(i + 2) + " must be 'name k11..k33 r11..r33 t1 t2 t3'");
     MiddleburyCamera camera;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) camera.K(r, c) = v[r * 3 + c];

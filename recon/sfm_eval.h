@@ -4,11 +4,10 @@
 // tests and benchmarks use (Middlebury *_par.txt, 3DGS cameras.json).
 #pragma once
 
+#include <Eigen/Core>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "capture/geometry.h"
 #include "capture/status.h"
@@ -25,13 +24,13 @@ struct Similarity3d {
 };
 
 struct PoseErrors {
-  int num_compared = 0;                     // images in both
+  int num_compared = 0;                        // images in both
   std::map<std::string, double> rotation_deg;  // per image name
   std::map<std::string, double> position;      // per image, reference units
   double median_rotation_deg = 0.0;
   double max_rotation_deg = 0.0;
   double median_position = 0.0;
-  Similarity3d alignment;                   // estimate -> reference
+  Similarity3d alignment;  // estimate -> reference
 };
 
 // Compares estimated poses with reference poses (both cam_from_world, keyed by

@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <tuple>
-
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <tuple>
 
 namespace viewsphere {
 
@@ -93,8 +92,8 @@ SiftFeatures ExtractSiftFeatures(const cv::Mat& image, const SiftOptions& option
     scale_y = static_cast<double>(image.rows) / height;
   }
 
-  cv::Ptr<cv::SIFT> sift = cv::SIFT::create(options.max_num_features, 3, options.contrast_threshold,
-                                            options.edge_threshold, 1.6);
+  cv::Ptr<cv::SIFT> sift =
+      cv::SIFT::create(options.max_num_features, 3, options.contrast_threshold, options.edge_threshold, 1.6);
   std::vector<cv::KeyPoint> cv_keypoints;
   cv::Mat cv_descriptors;
   sift->detectAndCompute(gray, cv::noArray(), cv_keypoints, cv_descriptors);

@@ -4,12 +4,11 @@
 // as one matrix product per image pair.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
-#include <vector>
-
-#include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "capture/status.h"
 
@@ -45,7 +44,7 @@ struct SiftKeypoint {
 using SiftDescriptors = Eigen::Matrix<uint8_t, Eigen::Dynamic, 128, Eigen::RowMajor>;
 
 struct SiftFeatures {
-  int image_width = 0;    // of the full image the keypoints refer to
+  int image_width = 0;  // of the full image the keypoints refer to
   int image_height = 0;
   std::vector<SiftKeypoint> keypoints;
   SiftDescriptors descriptors;

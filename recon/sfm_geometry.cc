@@ -1,9 +1,8 @@
 #include "recon/sfm_geometry.h"
 
-#include <cmath>
-
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -74,8 +73,8 @@ TwoViewResult VerifyCalibratedPair(const std::vector<Eigen::Vector2d>& normalize
 }
 
 double HomographyInlierRatio(const std::vector<Eigen::Vector2d>& normalized1,
-                             const std::vector<Eigen::Vector2d>& normalized2,
-                             const std::vector<FeatureMatch>& matches, double focal_px, double max_error_px) {
+                             const std::vector<Eigen::Vector2d>& normalized2, const std::vector<FeatureMatch>& matches,
+                             double focal_px, double max_error_px) {
   if (matches.size() < 4) return 0.0;
   std::vector<cv::Point2d> p1, p2;
   ToCvPoints(normalized1, normalized2, matches, &p1, &p2);
@@ -129,9 +128,9 @@ AbsolutePoseResult EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& norm
   const cv::Matx33d identity = cv::Matx33d::eye();
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
-  const bool ok = cv::solvePnPRansac(object, image, identity, cv::noArray(), rvec, tvec, false,
-                                     options.max_iterations, static_cast<float>(options.max_error_px / focal_px),
-                                     options.confidence, inliers, cv::SOLVEPNP_AP3P);
+  const bool ok = cv::solvePnPRansac(object, image, identity, cv::noArray(), rvec, tvec, false, options.max_iterations,
+                                     static_cast<float>(options.max_error_px / focal_px), options.confidence, inliers,
+                                     cv::SOLVEPNP_AP3P);
   if (!ok || inliers.size() < 4) return result;
   std::vector<cv::Point3d> inlier_object;
   std::vector<cv::Point2d> inlier_image;

@@ -4,10 +4,9 @@
 // (PnP RANSAC), and the angles and errors the engine filters with.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "capture/geometry.h"
 #include "capture/status.h"
@@ -29,11 +28,11 @@ struct TwoViewOptions {
 };
 
 struct TwoViewResult {
-  bool verified = false;                 // enough inliers of a calibrated geometry
-  std::vector<FeatureMatch> inliers;     // subset of the matches
+  bool verified = false;              // enough inliers of a calibrated geometry
+  std::vector<FeatureMatch> inliers;  // subset of the matches
   Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
-  Rigid3d cam2_from_cam1;                // unit baseline; valid when verified
-  int num_pose_inliers = 0;              // inliers in front of both cameras
+  Rigid3d cam2_from_cam1;    // unit baseline; valid when verified
+  int num_pose_inliers = 0;  // inliers in front of both cameras
 };
 
 // Essential-matrix RANSAC on `matches` between normalized points, with the
@@ -46,8 +45,8 @@ TwoViewResult VerifyCalibratedPair(const std::vector<Eigen::Vector2d>& normalize
 // Fraction of `matches` a homography explains within `max_error_px` (near 1:
 // planar scene or pure rotation, a poor pair to start a model from).
 double HomographyInlierRatio(const std::vector<Eigen::Vector2d>& normalized1,
-                             const std::vector<Eigen::Vector2d>& normalized2,
-                             const std::vector<FeatureMatch>& matches, double focal_px, double max_error_px);
+                             const std::vector<Eigen::Vector2d>& normalized2, const std::vector<FeatureMatch>& matches,
+                             double focal_px, double max_error_px);
 
 // Linear (DLT) triangulation of one point seen at normalized x1, x2 by two
 // cameras; nullopt when degenerate.
@@ -55,8 +54,7 @@ std::optional<Eigen::Vector3d> TriangulatePoint(const Rigid3d& cam1_from_world, 
                                                 const Eigen::Vector2d& x1, const Eigen::Vector2d& x2);
 
 // Angle (radians) between the rays from two camera centres to a point.
-double TriangulationAngle(const Eigen::Vector3d& center1, const Eigen::Vector3d& center2,
-                          const Eigen::Vector3d& point);
+double TriangulationAngle(const Eigen::Vector3d& center1, const Eigen::Vector3d& center2, const Eigen::Vector3d& point);
 
 struct AbsolutePoseOptions {
   // Largest reprojection error of an inlier, pixels.

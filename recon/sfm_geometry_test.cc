@@ -2,12 +2,14 @@
 // camera models, triangulation, absolute pose, two-view verification, bundle
 // adjustment, pose comparison; SIFT and matching on a real image and its
 // known warp; the database against the COLMAP database reader.
-#include <filesystem>
-#include <random>
+#include "recon/sfm_geometry.h"
 
 #include <gtest/gtest.h>
+
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "recon/colmap_database.h"
 #include "recon/sfm_bundle.h"
@@ -15,7 +17,6 @@
 #include "recon/sfm_database.h"
 #include "recon/sfm_eval.h"
 #include "recon/sfm_features.h"
-#include "recon/sfm_geometry.h"
 
 namespace viewsphere {
 namespace {
@@ -77,7 +78,8 @@ TEST(SfmGeometryTest, TriangulatesExactObservations) {
     ASSERT_TRUE(Y.has_value());
     EXPECT_NEAR((*Y - X).norm(), 0.0, 1e-8);
   }
-  const double angle = TriangulationAngle(Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0));
+  const double angle =
+      TriangulationAngle(Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0));
   EXPECT_NEAR(angle, M_PI / 2, 1e-12);
 }
 
@@ -147,8 +149,8 @@ SparseModel SyntheticModel(std::mt19937* rng, int num_images, int num_points, do
     image.cam_from_world = LookAt(Eigen::Vector3d(6 * std::cos(azimuth), 6 * std::sin(azimuth), 1.0),
                                   Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
     for (int j = 0; j < num_points; ++j) {
-      const Eigen::Vector2d pixel = SfmProject(SfmCameraModel::kPinhole, camera.intrinsics.params,
-                                               Normalized(image.cam_from_world, points[j]));
+      const Eigen::Vector2d pixel =
+          SfmProject(SfmCameraModel::kPinhole, camera.intrinsics.params, Normalized(image.cam_from_world, points[j]));
       ModelPoint2D point2D;
       point2D.xy = pixel + Eigen::Vector2d(noise(*rng), noise(*rng));
       point2D.point3D_id = j + 1;
@@ -160,7 +162,8 @@ SparseModel SyntheticModel(std::mt19937* rng, int num_images, int num_points, do
     ModelPoint3D point;
     point.point3D_id = j + 1;
     point.xyz = points[j];
-    for (int i = 0; i < num_images; ++i) point.track.push_back({static_cast<image_id_t>(i + 1), static_cast<uint32_t>(j)});
+    for (int i = 0; i < num_images; ++i)
+      point.track.push_back({static_cast<image_id_t>(i + 1), static_cast<uint32_t>(j)});
     model.points3D[point.point3D_id] = point;
   }
   return model;
@@ -173,10 +176,9 @@ TEST(SfmBundleTest, GlobalAdjustmentRecoversPerturbedPosesAndPoints) {
   std::normal_distribution<double> noise(0.0, 1.0);
   for (auto& [id, image] : model.images) {
     if (id == 1) continue;  // gauge
-    image.cam_from_world.rotation =
-        (image.cam_from_world.rotation *
-         Eigen::Quaterniond(Eigen::AngleAxisd(0.01 * noise(rng), Eigen::Vector3d::UnitX())))
-            .normalized();
+    image.cam_from_world.rotation = (image.cam_from_world.rotation *
+                                     Eigen::Quaterniond(Eigen::AngleAxisd(0.01 * noise(rng), Eigen::Vector3d::UnitX())))
+                                        .normalized();
     image.cam_from_world.translation += 0.03 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
   }
   for (auto& [id, point] : model.points3D) point.xyz += 0.02 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
