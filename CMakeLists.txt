@@ -32,6 +32,8 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(SQLite3 REQUIRED)
+# Point clouds: outliers, RANSAC planes, clustering, Poisson meshing, mesh I/O.
+find_package(Open3D REQUIRED)
 pkg_check_modules(EXIV2 REQUIRED IMPORTED_TARGET exiv2)
 pkg_check_modules(LIBV4L2 REQUIRED IMPORTED_TARGET libv4l2)
 pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)

@@ -5,8 +5,16 @@
 // with the same intrinsics, and optionally the per-call cost of the pure
 // COLMAP command-line path for a few shots (--cli-steps).
 //
-//   bench_sfm [--dataset temple|snowmiku|both] [--limit N] [--skip-baseline]
-//             [--cli-steps N] [--workdir DIR] [--verbose]
+//   bench_sfm [--dataset temple|snowmiku|synthetic|both] [--limit N] [--skip-baseline]
+//             [--cli-steps N] [--loop] [--naive-at N,N,...] [--workdir DIR] [--verbose]
+//
+// --loop runs the shots through the guided capture loop (guidance/capture_loop.h:
+// capped pair selection, examinations, triage, hints; the replay settings)
+// instead of the engine with the benchmark's own pair policy: its latency is
+// shutter -> new hint. --naive-at times the naive baseline at those shot
+// counts: COLMAP's exhaustive pipeline re-run on all shots so far. The
+// synthetic dataset renders 60 views of the synthetic world at 1152x864
+// (~1 MP) along a walk with exact ground truth.
 #include <time.h>
 #include <unistd.h>
 
@@ -23,6 +31,11 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "fixtures/renderer.h"
+#include "fixtures/synthetic_world.h"
+#include "guidance/capture_loop.h"
 #include "recon/colmap_model.h"
 #include "recon/colmap_runner.h"
 #include "recon/incremental_sfm.h"
@@ -141,6 +154,47 @@ StatusOr<Dataset> LoadSnowmiku(const std::string& root, int limit) {
   return d;
 }
 
+// 60 views of the synthetic world at ~1 MP along a walk: a ring of 24 at 20°,
+// then 18 at 40° and 18 at 60° elevation, each ring walked in order.
+StatusOr<Dataset> LoadSynthetic(const std::string& workdir, int limit) {
+  Dataset d;
+  d.label = "synthetic";
+  d.image_dir = workdir + "/synthetic_images";
+  fs::create_directories(d.image_dir);
+  const SyntheticWorld world{SyntheticSceneOptions()};
+  StatusOr<std::unique_ptr<Renderer>> renderer = Renderer::Create();
+  if (!renderer.ok()) return renderer.status();
+  d.intrinsics.model = "PINHOLE";
+  d.intrinsics.width = 1152;
+  d.intrinsics.height = 864;
+  d.intrinsics.params = {900.0, 900.0, 576.0, 432.0};
+  d.intrinsics.source = "synthetic";
+  const Eigen::AlignedBox3d bounds = world.ObjectBounds();
+  const double distance = 2.6 * 0.5 * bounds.diagonal().norm();
+  std::vector<std::pair<double, double>> walk;
+  for (int i = 0; i < 24; ++i) walk.push_back({15.0 * i, 20.0});
+  for (int i = 0; i < 18; ++i) walk.push_back({360.0 - 20.0 * i, 40.0});
+  for (int i = 0; i < 18; ++i) walk.push_back({20.0 * i + 10.0, 60.0});
+  if (limit > 0 && static_cast<int>(walk.size()) > limit) walk.resize(limit);
+  for (size_t i = 0; i < walk.size(); ++i) {
+    const double az = walk[i].first * M_PI / 180.0, el = walk[i].second * M_PI / 180.0;
+    const Eigen::Vector3d eye =
+        bounds.center() + distance * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Rigid3d pose = LookAt(eye, bounds.center(), Eigen::Vector3d::UnitZ());
+    StatusOr<RenderResult> render = (*renderer)->Render(world, d.intrinsics, pose, RenderOptions());
+    if (!render.ok()) return render.status();
+    char name[32];
+    std::snprintf(name, sizeof(name), "view_%03zu.png", i);
+    if (!cv::imwrite(d.image_dir + "/" + name, render->image))
+      return Status(StatusCode::kIoError, d.image_dir + ": cannot write " + name);
+    d.images.push_back(name);
+    d.reference[name] = pose;
+  }
+  d.match_all_registered = false;
+  d.cli_order = d.images;
+  return d;
+}
+
 // Registered shots matched per round beyond the previous ones (see PartnersFor).
 constexpr int kMaxNearPartners = 3;
 
@@ -250,6 +304,42 @@ StatusOr<EngineRun> RunEngine(const Dataset& dataset, const std::string& workspa
   StatusOr<PoseErrors> errors = ComparePoses(ModelPoses(sfm.model()), dataset.reference);
   if (errors.ok()) run.errors = *errors;
   VS_RETURN_IF_ERROR(sfm.WriteModel(workspace + "/sparse", ModelFormat::kBinary));
+  return run;
+}
+
+// The shots through the guided capture loop, as `viewsphere replay` runs them.
+StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& workspace, bool verbose) {
+  CaptureLoopOptions options;
+  options.sfm.workspace_dir = workspace;
+  options.sfm.known_intrinsics = dataset.intrinsics;
+  options.hints_followed = false;
+  options.retry_failed_at_finish = true;
+  options.final_colmap_adjust = false;
+  options.guidance.examination.reject_off_hint = false;
+  CaptureLoop loop(options);
+  VS_RETURN_IF_ERROR(loop.Begin());
+  EngineRun run;
+  const auto start_all = std::chrono::steady_clock::now();
+  for (size_t i = 0; i < dataset.images.size(); ++i) {
+    const double cpu_start = ProcessCpuSeconds();
+    StatusOr<ShotOutcome> outcome = loop.ProcessShot(dataset.image_dir + "/" + dataset.images[i]);
+    if (!outcome.ok()) return outcome.status();
+    run.latency_s.push_back(outcome->latency_ms / 1000.0);
+    run.cpu_s.push_back(ProcessCpuSeconds() - cpu_start);
+    if (verbose)
+      std::printf("  shot %3zu %-24s %-10s %6.0f ms (%zu partners, %d registered, hint %s)\n", i + 1,
+                  outcome->name.c_str(), ShotStateName(outcome->state), outcome->latency_ms, outcome->partners.size(),
+                  outcome->num_registered, HintKindName(outcome->next_hint.kind));
+  }
+  run.registered_in_order = loop.NumRegistered();
+  const auto finish_start = std::chrono::steady_clock::now();
+  VS_RETURN_IF_ERROR(loop.Finish(workspace + "/sparse"));
+  run.final_ba_s = Seconds(finish_start);
+  run.total_s = Seconds(start_all);
+  run.registered = loop.NumRegistered();
+  run.timings = loop.sfm().timings();
+  StatusOr<PoseErrors> errors = ComparePoses(ModelPoses(loop.sfm().model()), dataset.reference);
+  if (errors.ok()) run.errors = *errors;
   return run;
 }
 
@@ -442,8 +532,13 @@ int main(int argc, char** argv) {
   bool skip_baseline = false;
   int cli_steps = 0;
   bool verbose = false;
-  app.add_option("--dataset", dataset_name, "temple, snowmiku or both")
-      ->check(CLI::IsMember({"temple", "snowmiku", "both"}));
+  bool through_loop = false;
+  std::vector<int> naive_at;
+  app.add_option("--dataset", dataset_name, "temple, snowmiku, synthetic or both (temple and snowmiku)")
+      ->check(CLI::IsMember({"temple", "snowmiku", "synthetic", "both"}));
+  app.add_flag("--loop", through_loop, "run the shots through the guided capture loop (latency shutter -> new hint)");
+  app.add_option("--naive-at", naive_at, "time COLMAP's exhaustive pipeline re-run on the first N shots, for each N")
+      ->delimiter(',');
   app.add_option("--datasets", datasets_root, "datasets folder (default: <source>/../shared/datasets)");
   app.add_option("--limit", limit, "snowmiku: only the first N frames (0 = all 97)");
   app.add_flag("--skip-baseline", skip_baseline, "skip COLMAP's exhaustive pipeline (~10 min on all of snowmiku)");
@@ -482,6 +577,14 @@ int main(int argc, char** argv) {
     }
     datasets.push_back(*d);
   }
+  if (dataset_name == "synthetic") {
+    StatusOr<Dataset> d = LoadSynthetic(workdir, limit);
+    if (!d.ok()) {
+      std::fprintf(stderr, "bench_sfm: %s\n", d.status().ToString().c_str());
+      return 1;
+    }
+    datasets.push_back(*d);
+  }
   std::printf("bench_sfm: %ld cores online, load average %s, scratch %s\n", ::sysconf(_SC_NPROCESSORS_ONLN),
               LoadAverage().c_str(), workdir.c_str());
   int exit_code = 0;
@@ -489,7 +592,10 @@ int main(int argc, char** argv) {
     std::printf("%s: %zu shots, %s %s\n", dataset.label.c_str(), dataset.images.size(),
                 dataset.intrinsics.model.c_str(), dataset.intrinsics.ParamsString().c_str());
     const std::string base = workdir + "/" + dataset.label;
-    StatusOr<EngineRun> run = RunEngine(dataset, base + "/engine", verbose);
+    StatusOr<EngineRun> run =
+        through_loop ? RunCaptureLoop(dataset, base + "/loop", verbose) : RunEngine(dataset, base + "/engine", verbose);
+    std::printf("  (%s)\n", through_loop ? "through the guided capture loop, replay settings"
+                                          : "engine with the benchmark's pair policy");
     if (!run.ok()) {
       std::fprintf(stderr, "bench_sfm: engine on %s: %s\n", dataset.label.c_str(), run.status().ToString().c_str());
       exit_code = 1;
@@ -518,6 +624,22 @@ int main(int argc, char** argv) {
       }
     } else {
       std::printf("  COLMAP exhaustive: skipped (--skip-baseline)\n");
+    }
+    for (int n : naive_at) {
+      if (n < 2 || n > static_cast<int>(dataset.images.size())) continue;
+      Dataset first = dataset;
+      first.images.resize(static_cast<size_t>(n));
+      StatusOr<BaselineRun> naive = RunColmapBaseline(first, base + "/naive" + std::to_string(n));
+      if (!naive.ok()) {
+        std::fprintf(stderr, "bench_sfm: naive baseline at %d shots: %s\n", n, naive.status().ToString().c_str());
+        exit_code = 1;
+        continue;
+      }
+      const double total = naive->extraction_s + naive->matching_s + naive->mapping_s;
+      std::printf("  naive baseline at shot %d (COLMAP exhaustive on all %d so far): %.1f s per shot "
+                  "(extraction %.1f + matching %.1f + mapper %.1f), registered %d; ratio to the median above: %.0fx\n",
+                  n, n, total, naive->extraction_s, naive->matching_s, naive->mapping_s, naive->registered,
+                  total / std::max(1e-3, Percentile(run->latency_s, 0.5)));
     }
     if (cli_steps > 0) {
       const int base_shots = dataset.label == "templeSparseRing" ? 8 : 10;

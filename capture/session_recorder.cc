@@ -78,6 +78,7 @@ nlohmann::json RecordOptions::ToJson() const {
           {"lock_controls", lock_controls},
           {"jpeg_quality", jpeg_quality},
           {"keys", keys},
+          {"app", app_options},
           {"check_motion", check_motion ? nlohmann::json(*check_motion) : nlohmann::json("auto")},
           {"quality",
            {{"analysis_width", quality.analysis_width},
@@ -227,6 +228,10 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
   Status end_status;
 
   for (;;) {
+    if (store && events.on_store) {
+      end_status = events.on_store(store.get(), nullptr, false);
+      if (!end_status.ok()) break;
+    }
     if (events.stop_requested && events.stop_requested()) {
       summary.interrupted = true;
       break;
@@ -262,6 +267,7 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     }
     last_frame_ns = SteadyNowNs();
     ++summary.frames_seen;
+    if (events.on_frame) events.on_frame(frame);
     const std::string label = !frame.source_name.empty() ? frame.source_name : "#" + std::to_string(frame.sequence);
 
     if (first_frame) {
@@ -331,7 +337,9 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
 
     const QualityReport report = gate.Evaluate(frame.image);
     const int64_t clock_ns = replay ? frame.timestamp_ns : SteadyNowNs();
-    if (!options.keys)
+    if (!options.keys && events.shot_due)
+      due = events.shot_due(frame);
+    else if (!options.keys)
       // 0.1 ms of slack: 10 fps frames are due every 0.3 s despite rounding.
       due = interval_s <= 0 || !last_shot_ns ||
             static_cast<double>(clock_ns - *last_shot_ns) >= interval_s * 1e9 - 1e5;
@@ -372,11 +380,19 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     info("shot " + std::to_string(saved.id) + (target_total > 0 ? "/" + std::to_string(target_total) : "") +
          " saved " + saved.file + (frame.source_name.empty() ? "" : " from " + frame.source_name) + " (sharpness " +
          Fixed(report.relative_sharpness, 2) + ")");
+    if (events.on_store) {
+      end_status = events.on_store(store.get(), &saved, false);
+      if (!end_status.ok()) break;
+    }
     if (options.count > 0 && summary.shots_saved >= options.count) break;
   }
 
   (void)source->Stop();
   source->Close();
+  if (store && events.on_store) {
+    Status final_status = events.on_store(store.get(), nullptr, true);
+    if (end_status.ok()) end_status = final_status;
+  }
   if (store) {
     summary.session_shots = static_cast<int>(store->shots().size());
     summary.intrinsics = store->header().intrinsics;

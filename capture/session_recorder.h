@@ -14,6 +14,7 @@
 
 #include "capture/intrinsics.h"
 #include "capture/quality_gate.h"
+#include "capture/session_store.h"
 #include "capture/source_registry.h"
 #include "capture/status.h"
 
@@ -58,6 +59,10 @@ struct RecordOptions {
   // photos (their shift is the baseline between views, not motion blur).
   std::optional<bool> check_motion;
 
+  // Options of the command that records (replay, capture), kept in the
+  // manifest under "app" so `viewsphere resume` can continue the same way.
+  nlohmann::json app_options = nlohmann::json::object();
+
   Status Check() const;
   // The options as recorded in the session manifest.
   nlohmann::json ToJson() const;
@@ -76,6 +81,17 @@ struct RecordEvents {
   std::function<bool()> stop_requested;
   // With RecordOptions::keys: the key pressed since the last call, if any (must not block).
   std::function<RecordKey()> poll_key;
+  // Every frame the source delivers, before the quality gate (preview, live pose).
+  std::function<void(const Frame& frame)> on_frame;
+  // When set (and keys is off), decides whether a frame is to be a shot,
+  // replacing the interval (e.g. "the live pose is at the hint"; a resumed
+  // replay skips the files it already saved).
+  std::function<bool(const Frame& frame)> shot_due;
+  // On the recording thread, once the session is open: before each frame
+  // (saved == nullptr), after each saved shot, and with `final` before the
+  // session closes. The caller may change shot statuses through `store` here
+  // (the store is single-threaded). A non-OK Status ends the recording with it.
+  std::function<Status(SessionStore* store, const ShotRecord* saved, bool final)> on_store;
 };
 
 struct RecordSummary {

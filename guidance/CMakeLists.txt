@@ -1,6 +1,7 @@
 # guidance/: object frame, certainty icosahedron, hints, examinations, triage,
-# pair selection. Pure geometry: depends on capture/ types only (no recon/,
-# ui/, fixtures/, COLMAP or UI).
+# pair selection: pure geometry on capture/ types. The capture loop
+# (capture_loop, shot_worker) drives recon/'s SfM engine with it. Never
+# includes ui/ or fixtures/.
 add_library(viewsphere_guidance STATIC
   object_frame.cc
   icosahedron.cc
@@ -9,8 +10,10 @@ add_library(viewsphere_guidance STATIC
   triage.cc
   pair_selection.cc
   guidance.cc
+  capture_loop.cc
+  shot_worker.cc
 )
-target_link_libraries(viewsphere_guidance PUBLIC viewsphere_capture Eigen3::Eigen)
+target_link_libraries(viewsphere_guidance PUBLIC viewsphere_capture viewsphere_recon Eigen3::Eigen)
 
 viewsphere_add_test(guidance_test
   SOURCES
@@ -24,3 +27,9 @@ viewsphere_add_test(guidance_test
     guidance_test.cc
   LIBS viewsphere_guidance
   TIMEOUT 60)
+
+# The capture loop on rendered shots through the real SfM engine.
+viewsphere_add_test(capture_loop_test
+  SOURCES capture_loop_test.cc
+  LIBS viewsphere_guidance viewsphere_fixtures
+  TIMEOUT 180)

@@ -80,7 +80,10 @@ ExaminationResult ExamineShot(const ObjectFrame& frame, const CameraPose& camera
       result.findings.push_back({ExaminationFinding::kOffHint, text});
     }
   }
-  result.accepted = !options.strict || result.findings.empty();
+  bool rejecting = false;
+  for (const ExaminationResult::Finding& finding : result.findings)
+    rejecting = rejecting || finding.kind != ExaminationFinding::kOffHint || options.reject_off_hint;
+  result.accepted = !options.strict || !rejecting;
   return result;
 }
 

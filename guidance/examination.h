@@ -25,8 +25,11 @@ struct ExaminationOptions {
   double max_hint_azimuth_error_deg = 60.0;
   // Above this elevation (shot or hint) azimuth is unstable: no off-hint test.
   double pole_elevation_deg = 75.0;
-  // false: report the findings but accept the shot (replays, baselines).
+  // false: report the findings but accept the shot (baselines).
   bool strict = true;
+  // false: an off-hint shot is reported but accepted (replays: their shots
+  // were not taken for our hints); facing away and upside down still reject.
+  bool reject_off_hint = true;
   Status Check() const;
 };
 

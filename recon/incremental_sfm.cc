@@ -223,15 +223,16 @@ void IncrementalSfm::UpdateNormalized(Shot* shot) const {
   }
 }
 
-StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path) {
+StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path, const std::string& image_name) {
   if (!begun_) return Status(StatusCode::kFailedPrecondition, "call IncrementalSfm::Begin before AddImage");
   std::error_code ec;
   if (!fs::is_regular_file(image_path, ec))
     return Status(StatusCode::kNotFound, "shot " + image_path + " does not exist; check the capture folder");
-  std::string name;
-  if (options_.image_root.empty()) {
+  // A caller-given name wins (a replay keeps the input file names).
+  std::string name = image_name;
+  if (name.empty() && options_.image_root.empty()) {
     name = fs::path(image_path).filename().string();
-  } else {
+  } else if (name.empty()) {
     const fs::path relative =
         fs::path(image_path).lexically_normal().lexically_relative(fs::path(options_.image_root).lexically_normal());
     if (relative.empty() || *relative.begin() == "..")
@@ -424,6 +425,11 @@ ShotMatchStatistics IncrementalSfm::ComputeStats(const Shot& shot) const {
       stats.num_points3D += point.point3D_id != kInvalidPoint3DId ? 1 : 0;
   }
   return stats;
+}
+
+const SiftFeatures* IncrementalSfm::FeaturesOf(image_id_t image_id) const {
+  auto it = shots_.find(image_id);
+  return it == shots_.end() ? nullptr : &it->second->features;
 }
 
 ShotMatchStatistics IncrementalSfm::StatsFor(const std::string& name) const {

@@ -191,8 +191,9 @@ class IncrementalSfm {
 
   // Reads the shot and extracts its features into memory and the database.
   // kNotFound / kCorrupt for unreadable files, kInvalidArgument for a name
-  // already added or a size that differs from the first shot's.
-  StatusOr<ImageAddResult> AddImage(const std::string& image_path);
+  // already added or a size that differs from the first shot's. The shot is
+  // named `image_name` when given, else by its path (see image_root).
+  StatusOr<ImageAddResult> AddImage(const std::string& image_path, const std::string& image_name = "");
 
   // Matches `name` with each partner (names of added shots) and verifies the
   // pairs; pairs matched before are skipped. kNotFound names an unknown shot.
@@ -228,6 +229,9 @@ class IncrementalSfm {
   int NumRegistered() const { return static_cast<int>(model_.images.size()); }
   // Statistics of an added shot (empty statistics for an unknown name).
   ShotMatchStatistics StatsFor(const std::string& name) const;
+  // Features of an added shot by image id (nullptr when unknown): keypoints
+  // and descriptors the model's points2D index into, for live localization.
+  const SiftFeatures* FeaturesOf(image_id_t image_id) const;
   // Added shots that are not in the model, in the order they were added.
   std::vector<std::string> UnregisteredImages() const;
   // Registered shots, in the order they were added.

@@ -38,7 +38,7 @@ if(VIEWSPHERE_BUILD_BENCH)
   # Per-shot latency on templeSparseRing and the snowmiku replay, against
   # COLMAP's exhaustive pipeline. See docs/sfm.md.
   add_executable(bench_sfm ${PROJECT_SOURCE_DIR}/bench/bench_sfm.cc)
-  target_link_libraries(bench_sfm PRIVATE viewsphere_recon CLI11::CLI11)
+  target_link_libraries(bench_sfm PRIVATE viewsphere_guidance viewsphere_fixtures viewsphere_recon CLI11::CLI11)
   target_compile_definitions(bench_sfm PRIVATE VIEWSPHERE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set_target_properties(bench_sfm PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endif()

@@ -1,92 +1,16 @@
 // `viewsphere record`: saves quality-checked shots from a camera or replay
 // into a crash-safe session folder.
-#include <poll.h>
-#include <signal.h>
-#include <termios.h>
-#include <unistd.h>
 
-#include <csignal>
 #include <cstdio>
 #include <memory>
 
 #include "capture/session_recorder.h"
 #include "ui/commands.h"
+#include "ui/terminal.h"
 
 namespace viewsphere {
 
 namespace {
-
-// Set by SIGINT/SIGTERM; the recording loop finishes the current save and stops.
-volatile std::sig_atomic_t g_stop_signal = 0;
-
-extern "C" void OnStopSignal(int signal_number) { g_stop_signal = signal_number; }
-
-// Installs the stop handlers for its lifetime (SA_RESTART: a save in progress
-// is not interrupted by EINTR).
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop_signal = 0;
-    struct sigaction action {};
-    action.sa_handler = OnStopSignal;
-    sigemptyset(&action.sa_mask);
-    action.sa_flags = SA_RESTART;
-    sigaction(SIGINT, &action, &old_int_);
-    sigaction(SIGTERM, &action, &old_term_);
-  }
-  ~StopSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  StopSignals(const StopSignals&) = delete;
-  StopSignals& operator=(const StopSignals&) = delete;
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
-};
-
-// Reads single key presses from stdin without waiting for enter: a terminal
-// is switched to non-canonical, no-echo mode (signals still work) and
-// restored afterwards; a pipe is read as it is.
-class KeyReader {
- public:
-  KeyReader() {
-    if (::isatty(STDIN_FILENO) && ::tcgetattr(STDIN_FILENO, &saved_) == 0) {
-      termios raw = saved_;
-      raw.c_lflag &= static_cast<tcflag_t>(~(ICANON | ECHO));
-      raw.c_cc[VMIN] = 0;
-      raw.c_cc[VTIME] = 0;
-      restore_ = ::tcsetattr(STDIN_FILENO, TCSANOW, &raw) == 0;
-    }
-  }
-  ~KeyReader() {
-    if (restore_) ::tcsetattr(STDIN_FILENO, TCSANOW, &saved_);
-  }
-  KeyReader(const KeyReader&) = delete;
-  KeyReader& operator=(const KeyReader&) = delete;
-
-  RecordKey Poll() {
-    if (ended_) return RecordKey::kQuit;
-    pollfd fd{STDIN_FILENO, POLLIN, 0};
-    if (::poll(&fd, 1, 0) <= 0) return RecordKey::kNone;
-    char c = 0;
-    ssize_t n = ::read(STDIN_FILENO, &c, 1);
-    if (n == 0) {
-      ended_ = true;  // no more keys can come
-      return RecordKey::kQuit;
-    }
-    if (n < 0) return RecordKey::kNone;
-    if (c == ' ' || c == '\n' || c == '\r') return RecordKey::kShoot;
-    if (c == 'q' || c == 'Q') return RecordKey::kQuit;
-    return RecordKey::kNone;
-  }
-
- private:
-  termios saved_{};
-  bool restore_ = false;
-  bool ended_ = false;
-};
 
 void PrintLine(FILE* stream, const std::string& line) {
   std::fprintf(stream, "%s\n", line.c_str());
@@ -170,7 +94,7 @@ void AddRecordCommand(CLI::App* app, CommandContext* context) {
     RecordEvents events;
     events.info = [](const std::string& line) { PrintLine(stdout, line); };
     events.warning = [](const std::string& line) { PrintLine(stderr, line); };
-    events.stop_requested = [] { return g_stop_signal != 0; };
+    events.stop_requested = [] { return StopSignals::Requested(); };
     if (options->keys) {
       keys = std::make_unique<KeyReader>();
       events.poll_key = [&keys] { return keys->Poll(); };

@@ -19,6 +19,15 @@ void AddRecordCommand(CLI::App* app, CommandContext* context);
 void AddSessionCommand(CLI::App* app, CommandContext* context);
 void AddCalibrateCommand(CLI::App* app, CommandContext* context);
 void AddBenchCommand(CLI::App* app, CommandContext* context);
+void AddReplayCommand(CLI::App* app, CommandContext* context);
+void AddCaptureCommand(CLI::App* app, CommandContext* context);
+void AddResumeCommand(CLI::App* app, CommandContext* context);
+void AddDemoCommand(CLI::App* app, CommandContext* context);
+void AddDenseCommand(CLI::App* app, CommandContext* context);
+void AddCleanCommand(CLI::App* app, CommandContext* context);
+void AddMeshCommand(CLI::App* app, CommandContext* context);
+void AddMeasureCommand(CLI::App* app, CommandContext* context);
+void AddExportCommand(CLI::App* app, CommandContext* context);
 
 // Prints "viewsphere: <message>" to stderr and returns the exit code for it.
 int ReportError(const Status& status);

@@ -31,11 +31,20 @@ int main(int argc, char** argv) {
   context.registry.Register(MakeSyntheticBackend());
   CLI::App app{"viewsphere: guided capture for image-based 3D modeling"};
   app.require_subcommand(1);
+  AddDemoCommand(&app, &context);
+  AddCaptureCommand(&app, &context);
+  AddReplayCommand(&app, &context);
+  AddResumeCommand(&app, &context);
   AddCamerasCommand(&app, &context);
   AddRecordCommand(&app, &context);
   AddSessionCommand(&app, &context);
   AddCalibrateCommand(&app, &context);
   AddBenchCommand(&app, &context);
+  AddDenseCommand(&app, &context);
+  AddCleanCommand(&app, &context);
+  AddMeshCommand(&app, &context);
+  AddMeasureCommand(&app, &context);
+  AddExportCommand(&app, &context);
   CLI11_PARSE(app, argc, argv);
   return context.exit_code;
 }

@@ -1,0 +1,28 @@
+// PLY files of the dense/cleanup/mesh steps (SESSION/dense/*.ply,
+// SESSION/mesh/mesh.ply). Reading goes through Open3D (any PLY flavour);
+// writing is ours because Open3D 0.16 writes x y z as double and the session
+// contract is binary little-endian float x y z, float nx ny nz, uchar red
+// green blue (+ int32 vertex_indices faces for meshes). Writes are atomic
+// (temp file + rename), so an existing file is never replaced by a partial one.
+#pragma once
+
+#include <string>
+
+#include "capture/status.h"
+
+namespace open3d::geometry {
+class PointCloud;
+class TriangleMesh;
+}  // namespace open3d::geometry
+
+namespace viewsphere {
+
+// kNotFound naming the file when it does not exist, kCorrupt when Open3D
+// cannot parse it. An empty cloud is returned as such (callers decide).
+StatusOr<open3d::geometry::PointCloud> ReadCloudPly(const std::string& path);
+Status WriteCloudPly(const std::string& path, const open3d::geometry::PointCloud& cloud);
+
+StatusOr<open3d::geometry::TriangleMesh> ReadMeshPly(const std::string& path);
+Status WriteMeshPly(const std::string& path, const open3d::geometry::TriangleMesh& mesh);
+
+}  // namespace viewsphere

@@ -1,0 +1,98 @@
+// The capture loop bound to a session folder, shared by `capture`, `replay`,
+// `resume` and `demo`: shots saved in the session go through the loop, their
+// outcome is written back as the shot's status (registered / rejected /
+// failed with the reason), printed as text or JSON lines, and the model is
+// written to SESSION/model at the end.
+//
+//   SESSION/sfm/     the engine's workspace (database.db, colmap logs):
+//                    derived from the shots, rebuilt by resume
+//   SESSION/model/   COLMAP binary model + object.json
+#pragma once
+
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "capture/session_store.h"
+#include "guidance/capture_loop.h"
+
+namespace viewsphere {
+
+struct SessionLoopOptions {
+  CaptureLoopOptions loop;
+  // One JSON object per shot and a summary line on stdout instead of text.
+  bool json = false;
+  // Print nothing (benchmarks).
+  bool quiet = false;
+  // Folder holding the replayed originals: the loop reads them there (no
+  // JPEG re-encoding) and names the images as the input files. Empty: live.
+  std::string originals_dir;
+  // Seconds colmap may run (the final bundle adjustment) before it is stopped.
+  double colmap_timeout_s = 600.0;
+  Status Check() const;
+};
+
+// {"shot": n, "file": ..., "status": ..., "reason": ..., "triage": ..., "hint": {...}, "latency_ms": ...}
+nlohmann::json ShotOutcomeJson(const ShotOutcome& outcome);
+// "kind": ..., "azimuth_deg", "elevation_deg", "distance" (object radii; null without a target), "message".
+nlohmann::json HintJson(const Hint& hint);
+// The next hint for a person at a terminal: target, direction in words.
+std::string DescribeHint(const Hint& hint);
+// Per-face coverage as a short line ("faces covered 14/18 reachable: ...").
+std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& options);
+
+class SessionLoop {
+ public:
+  SessionLoop(std::string session_dir, SessionLoopOptions options);
+
+  // Creates the loop for the session's camera (known intrinsics stay fixed).
+  // The engine workspace SESSION/sfm is derived data and is replaced.
+  Status Start(const SessionHeader& header);
+  bool started() const { return loop_ != nullptr; }
+
+  // The loop's file and name for a saved shot (originals for replays).
+  std::string PathOf(const ShotRecord& shot) const;
+  std::string NameOf(const ShotRecord& shot) const;
+
+  // Processes a saved shot synchronously, records its status in `store`
+  // and prints the outcome. Unreadable shots are failed outcomes; engine
+  // errors are returned.
+  Status Process(SessionStore* store, const ShotRecord& shot);
+  // Records an outcome computed elsewhere (ShotWorker) and prints it.
+  Status Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome);
+
+  // Re-processes every acknowledged shot of `store` (resume), in order.
+  Status CatchUp(SessionStore* store);
+
+  // Writes SESSION/model, records the shots a final retry registered in
+  // `store` (may be null), prints the summary; the Status of the final
+  // COLMAP adjustment or of a missing model.
+  Status Finish(SessionStore* store);
+
+  CaptureLoop* loop() { return loop_.get(); }
+  const SessionLoopOptions& options() const { return options_; }
+  int shots_processed() const { return shots_processed_; }
+  // Outcomes so far: failed shots by triage class ("far-distance", ...),
+  // rejected ones by finding ("facing-away", ...), and every latency.
+  const std::map<std::string, int>& failed_by_triage() const { return failed_by_triage_; }
+  const std::map<std::string, int>& rejected_by_finding() const { return rejected_by_finding_; }
+  const std::vector<double>& latencies_ms() const { return latencies_ms_; }
+
+ private:
+  void Print(const std::string& line) const;
+
+  std::string session_dir_;
+  SessionLoopOptions options_;
+  std::unique_ptr<CaptureLoop> loop_;
+  int shots_processed_ = 0;
+  std::map<std::string, int> failed_by_triage_;
+  std::map<std::string, int> rejected_by_finding_;
+  std::vector<double> latencies_ms_;
+};
+
+}  // namespace viewsphere
