@@ -37,69 +37,6 @@ namespace fs = std::filesystem;
 
 double RelErr(double value, double truth) { return (value - truth) / truth; }
 
-// ArUco marker `id` of side `side_m` flat on the table (world z = 0) at
-// `center`, composited into every shot where the table is not occluded (depth
-// from a re-render), shots re-saved with their EXIF. (The same compositing as
-// recon/measure_test.cc.)
-Status CompositeMarker(const std::string& dir, const SyntheticWorld& world, Renderer* renderer,
-                       const SyntheticSessionTruth& truth, const RenderOptions& render_options,
-                       const Eigen::Vector3d& center, double side_m, int id) {
-  const int module_px = 40, side_px = module_px * 6, pad = module_px;
-  cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), id, side_px, marker, 1);
-  cv::Mat padded(side_px + 2 * pad, side_px + 2 * pad, CV_8U, cv::Scalar(255));
-  marker.copyTo(padded(cv::Rect(pad, pad, side_px, side_px)));
-  cv::Mat padded_bgr;
-  cv::cvtColor(padded, padded_bgr, cv::COLOR_GRAY2BGR);
-  const double m_per_px = side_m / side_px;
-  const Eigen::Vector3d e1 = Eigen::Vector3d::UnitX(), e2 = -Eigen::Vector3d::UnitY();
-  const Eigen::Vector3d origin = center - (e1 + e2) * (0.5 * side_px + pad) * m_per_px;
-  const cv::Matx33d Kcv = truth.intrinsics.OpenCvK();
-  Eigen::Matrix3d K;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) K(r, c) = Kcv(r, c);
-  for (size_t v = 0; v < truth.image_names.size(); ++v) {
-    const Rigid3d& pose = truth.cam_from_world[v];
-    StatusOr<RenderResult> render = renderer->Render(world, truth.intrinsics, pose, render_options);
-    if (!render.ok()) return render.status();
-    const Eigen::Matrix3d R = pose.rotation.toRotationMatrix();
-    Eigen::Matrix3d H;
-    H.col(0) = R * e1 * m_per_px;
-    H.col(1) = R * e2 * m_per_px;
-    H.col(2) = R * (origin + 0.5 * m_per_px * (e1 + e2)) + pose.translation;
-    H = K * H;
-    cv::Matx33d Hcv;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) Hcv(r, c) = H(r, c);
-    const fs::path path = fs::path(dir) / "shots" / truth.image_names[v];
-    cv::Mat shot = cv::imread(path.string(), cv::IMREAD_COLOR);
-    cv::Mat warped, coverage;
-    cv::warpPerspective(padded_bgr, warped, Hcv, shot.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    cv::warpPerspective(cv::Mat(padded.size(), CV_8U, cv::Scalar(255)), coverage, Hcv, shot.size(),
-                        cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-    const Eigen::Matrix3d K_inv = K.inverse();
-    const Eigen::Vector3d C = CameraCenter(pose);
-    for (int y = 0; y < shot.rows; ++y)
-      for (int x = 0; x < shot.cols; ++x) {
-        if (!coverage.at<uint8_t>(y, x)) continue;
-        const Eigen::Vector3d ray = R.transpose() * (K_inv * Eigen::Vector3d(x, y, 1.0));
-        if (ray.z() >= 0) continue;
-        const double depth = -C.z() / ray.z();
-        const float rendered = render->depth.at<float>(y, x);
-        if (rendered > 0 && rendered < depth * (1.0 - 2e-3)) continue;
-        shot.at<cv::Vec3b>(y, x) = warped.at<cv::Vec3b>(y, x);
-      }
-    StatusOr<ExifInfo> exif = ReadExif(path.string());
-    if (!exif.ok()) return exif.status();
-    std::vector<uint8_t> jpeg;
-    cv::imencode(".jpg", shot, jpeg, {cv::IMWRITE_JPEG_QUALITY, 95});
-    VS_RETURN_IF_ERROR(WriteExifToBuffer(*exif, &jpeg, path.string()));
-    std::ofstream out(path, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(jpeg.data()), static_cast<std::streamsize>(jpeg.size()));
-  }
-  return Status::Ok();
-}
-
 void PrintRow(const std::string& dataset, const std::string& source, const std::string& points, double scale_err,
               double sigma, double height_mm, double truth_mm) {
   std::printf("%-10s %-22s %-18s scale %+7.3f %% (+-%5.2f %%)  height %7.2f mm  truth %7.2f mm  error %+7.3f %%\n",
@@ -131,7 +68,7 @@ int RunSynthetic(const std::string& work, int width, bool dense) {
     return 1;
   }
   const double side_m = 0.035;
-  Status composited = CompositeMarker(dir, world, renderer->get(), *truth, options.render,
+  Status composited = CompositeTableMarker(dir, world, renderer->get(), *truth, options.render,
                                       Eigen::Vector3d(world.ObjectBounds().max().x() + 0.03, 0, 0), side_m, 3);
   if (!composited.ok()) {
     std::fprintf(stderr, "bench_measure: %s\n", composited.ToString().c_str());

@@ -19,6 +19,7 @@
 #include <open3d/t/geometry/RaycastingScene.h>
 
 #include "recon/cloud_ply.h"
+#include "recon/object_volume.h"
 #include "recon/cloud_test_util.h"
 
 namespace viewsphere {
@@ -119,6 +120,13 @@ TEST_F(CloudE2ETest, CleanKeepsTheObjectAndReplaysItsEditList) {
   EXPECT_GE(object, 0.99 * labels.size());  // what is left is the object
   EXPECT_TRUE(cleaned->HasNormals());
   EXPECT_TRUE(cleaned->HasColors());
+  // The table it removed is kept for measure: the true table (world z = 0) in the model gauge.
+  auto plane = ReadSupportPlane(*session_ + "/dense/support_plane.json");
+  ASSERT_TRUE(plane.ok()) << plane.status().ToString();
+  const Sim3d& sim = truth_->model_from_world;
+  const Eigen::Vector3d up = sim.rotation * Eigen::Vector3d::UnitZ();
+  EXPECT_GT(plane->head<3>().dot(up), std::cos(2.0 * M_PI / 180.0));
+  EXPECT_NEAR(plane->head<3>().dot(sim.Apply(Eigen::Vector3d::Zero())) + (*plane)[3], 0.0, 0.002 * sim.scale);
 
   // The recorded edit list replays to the same file.
   const std::string first = ReadBytes(*session_ + "/dense/cleaned.ply");

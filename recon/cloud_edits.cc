@@ -403,6 +403,7 @@ StatusOr<size_t> CloudEditor::Apply(const CloudEdit& edit, const EditContext& co
     const std::shared_ptr<PointCloud> subset = input_->SelectByIndex(candidates);
     StatusOr<CleanupResult> result = AutomaticCleanup(*subset, context.volume, automatic->options, context.progress);
     if (!result.ok()) return result.status();
+    applied.support_plane = result->plane;
     for (const CleanupStage& stage : result->stages) {
       applied.stages.emplace_back(stage.name, stage.removed.size());
       for (size_t k : stage.removed) applied.removed.push_back(candidates[k]);

@@ -21,6 +21,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -98,6 +99,9 @@ struct AppliedEdit {
   std::vector<size_t> removed;  // indices into the input cloud, ascending
   // Per stage of an automatic edit: name and count removed ("crop", 1234).
   std::vector<std::pair<std::string, size_t>> stages;
+  // Automatic edits: the support plane (table) removed, n.x + d = 0 with n
+  // toward the object, model coordinates (measure takes the table height from it).
+  std::optional<Eigen::Vector4d> support_plane;
 };
 
 class CloudEditor {

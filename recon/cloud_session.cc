@@ -98,6 +98,16 @@ StatusOr<CleanSessionReport> CleanSession(const std::string& session_dir, const 
   }
   VS_RETURN_IF_ERROR(WriteCloudPly(report.output_path, *editor.Result()));
   VS_RETURN_IF_ERROR(WriteEditList(report.edits_path, editor.Edits()));
+  // The table the automatic cleanup found: measure's height is taken from it.
+  std::optional<Eigen::Vector4d> plane;
+  for (const AppliedEdit& applied : editor.applied())
+    if (applied.support_plane) plane = applied.support_plane;
+  const std::string plane_path = (session / "dense" / "support_plane.json").string();
+  if (plane) {
+    VS_RETURN_IF_ERROR(WriteSupportPlane(plane_path, *plane));
+  } else {
+    fs::remove(plane_path, ec);
+  }
   return report;
 }
 

@@ -268,6 +268,17 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
     result.volume_source = "cameras (no object.json: centre where the optical axes meet, up from the camera ring)";
     result.notes.push_back("no " + session->model_dir + "/object.json: the object frame was estimated from the cameras");
   }
+  // The table height, when the frame does not know it: the plane the cleanup removed.
+  if (!std::isfinite(result.volume.support_z)) {
+    const std::string plane_path = (fs::path(session_dir) / "dense" / "support_plane.json").string();
+    StatusOr<Eigen::Vector4d> plane = ReadSupportPlane(plane_path);
+    if (plane.ok()) {
+      result.volume.support_z = SupportZFromPlane(result.volume, *plane);
+      result.notes.push_back("support height from " + plane_path);
+    } else if (plane.status().code() != StatusCode::kNotFound) {
+      result.notes.push_back(plane.status().message() + "; the height is measured from the lowest object points");
+    }
+  }
 
   // Point set: the best one that exists.
   const fs::path dir(session_dir);

@@ -30,74 +30,6 @@ MarkerScaleOptions Marker(double side_mm, const std::string& dictionary = "DICT_
   return options;
 }
 
-// Composites ArUco marker `id` (side kMarkerSideM, with a white quiet zone of
-// one module) flat on the table (world z = 0) centred at `center` into every
-// shot, hidden where the rendered scene is nearer than the table (the object
-// occludes it), and re-saves the shots with their EXIF.
-void CompositeMarker(const std::string& dir, const SyntheticWorld& world, Renderer* renderer,
-                     const SyntheticSessionTruth& truth, const RenderOptions& render_options,
-                     const Eigen::Vector3d& center, int id) {
-  const int module_px = 40, modules = 4 + 2;  // 4x4 bits + the black border
-  const int side_px = module_px * modules;
-  cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), id, side_px, marker, 1);
-  const int pad = module_px;
-  cv::Mat padded(side_px + 2 * pad, side_px + 2 * pad, CV_8U, cv::Scalar(255));
-  marker.copyTo(padded(cv::Rect(pad, pad, side_px, side_px)));
-  cv::Mat padded_bgr;
-  cv::cvtColor(padded, padded_bgr, cv::COLOR_GRAY2BGR);
-  const double m_per_px = kMarkerSideM / side_px;
-  // Marker pixel centre (i, j) -> world: origin + (i + 0.5) e1 + (j + 0.5) e2 pixels; image y runs along
-  // world -y so that the marker reads unmirrored from above (its face normal is +z).
-  const Eigen::Vector3d e1 = Eigen::Vector3d::UnitX(), e2 = -Eigen::Vector3d::UnitY();
-  const Eigen::Vector3d origin = center - (e1 + e2) * (0.5 * side_px + pad) * m_per_px;
-  const cv::Matx33d Kcv = truth.intrinsics.OpenCvK();
-  const Eigen::Matrix3d K = (Eigen::Matrix3d() << Kcv(0, 0), Kcv(0, 1), Kcv(0, 2), Kcv(1, 0), Kcv(1, 1), Kcv(1, 2),
-                             Kcv(2, 0), Kcv(2, 1), Kcv(2, 2))
-                                .finished();
-  for (size_t v = 0; v < truth.image_names.size(); ++v) {
-    const Rigid3d& pose = truth.cam_from_world[v];
-    StatusOr<RenderResult> render = renderer->Render(world, truth.intrinsics, pose, render_options);
-    ASSERT_TRUE(render.ok()) << render.status().ToString();
-    const Eigen::Matrix3d R = pose.rotation.toRotationMatrix();
-    Eigen::Matrix3d H;
-    H.col(0) = R * e1 * m_per_px;
-    H.col(1) = R * e2 * m_per_px;
-    H.col(2) = R * (origin + 0.5 * m_per_px * (e1 + e2)) + pose.translation;
-    H = K * H;
-    cv::Matx33d Hcv;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) Hcv(r, c) = H(r, c);
-    const fs::path path = fs::path(dir) / "shots" / truth.image_names[v];
-    cv::Mat shot = cv::imread(path.string(), cv::IMREAD_COLOR);
-    ASSERT_FALSE(shot.empty());
-    cv::Mat warped, coverage;
-    cv::warpPerspective(padded_bgr, warped, Hcv, shot.size(), cv::INTER_AREA, cv::BORDER_CONSTANT);
-    cv::warpPerspective(cv::Mat(padded.size(), CV_8U, cv::Scalar(255)), coverage, Hcv, shot.size(), cv::INTER_NEAREST,
-                        cv::BORDER_CONSTANT);
-    const Eigen::Matrix3d K_inv = K.inverse();
-    const Eigen::Vector3d C = CameraCenter(pose);
-    for (int y = 0; y < shot.rows; ++y)
-      for (int x = 0; x < shot.cols; ++x) {
-        if (!coverage.at<uint8_t>(y, x)) continue;
-        // Camera depth of the table plane at this pixel, against the rendered depth.
-        const Eigen::Vector3d ray_world = R.transpose() * (K_inv * Eigen::Vector3d(x, y, 1.0));
-        if (ray_world.z() >= 0) continue;
-        const double depth = -C.z() / ray_world.z();
-        const float rendered = render->depth.at<float>(y, x);
-        if (rendered > 0 && rendered < depth * (1.0 - 2e-3)) continue;
-        shot.at<cv::Vec3b>(y, x) = warped.at<cv::Vec3b>(y, x);
-      }
-    StatusOr<ExifInfo> exif = ReadExif(path.string());
-    ASSERT_TRUE(exif.ok());
-    std::vector<uint8_t> jpeg;
-    ASSERT_TRUE(cv::imencode(".jpg", shot, jpeg, {cv::IMWRITE_JPEG_QUALITY, 95}));
-    ASSERT_TRUE(WriteExifToBuffer(*exif, &jpeg, path.string()).ok());
-    std::ofstream out(path, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(jpeg.data()), static_cast<std::streamsize>(jpeg.size()));
-  }
-}
-
 class MeasureSessionTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -119,8 +51,9 @@ class MeasureSessionTest : public ::testing::Test {
     ASSERT_TRUE(truth.ok()) << truth.status().ToString();
     truth_ = new SyntheticSessionTruth(*truth);
     const Eigen::AlignedBox3d bounds = world_->ObjectBounds();
-    CompositeMarker(*dir_, *world_, renderer->get(), *truth_, options.render,
-                    Eigen::Vector3d(bounds.max().x() + 0.03, 0.0, 0.0), 7);
+    ASSERT_TRUE(CompositeTableMarker(*dir_, *world_, renderer->get(), *truth_, options.render,
+                                     Eigen::Vector3d(bounds.max().x() + 0.03, 0.0, 0.0), kMarkerSideM, 7)
+                    .ok());
   }
   static void TearDownTestSuite() {
     fs::remove_all(*dir_);

@@ -22,6 +22,20 @@ bool ReadVec(const nlohmann::json& j, Eigen::Vector3d* v) {
   return true;
 }
 
+Status WriteJsonAtomically(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    if (!out) return Status(StatusCode::kIoError, tmp + ": cannot write (is the folder writable?)");
+    out << j.dump(2) << "\n";
+    if (!out.flush()) return Status(StatusCode::kIoError, tmp + ": write failed (disk full?)");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return Status(StatusCode::kIoError, path + ": rename failed: " + ec.message());
+  return Status::Ok();
+}
+
 }  // namespace
 
 bool ObjectVolume::Contains(const Eigen::Vector3d& x_model, double margin) const {
@@ -80,17 +94,33 @@ Status WriteObjectVolume(const std::string& path, const ObjectVolume& volume) {
                       {"box_max", Vec(volume.box_max)},
                       {"source", volume.source}};
   if (std::isfinite(volume.support_z)) j["support_z"] = volume.support_z;
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    if (!out) return Status(StatusCode::kIoError, tmp + ": cannot write (is the folder writable?)");
-    out << j.dump(2) << "\n";
-    if (!out.flush()) return Status(StatusCode::kIoError, tmp + ": write failed (disk full?)");
+  return WriteJsonAtomically(path, j);
+}
+
+Status WriteSupportPlane(const std::string& path, const Eigen::Vector4d& plane) {
+  if (!plane.allFinite() || std::abs(plane.head<3>().norm() - 1.0) > 1e-6)
+    return Status(StatusCode::kInvalidArgument, path + ": the support plane needs a unit normal");
+  return WriteJsonAtomically(path, {{"plane", {plane[0], plane[1], plane[2], plane[3]}}});
+}
+
+StatusOr<Eigen::Vector4d> ReadSupportPlane(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Status(StatusCode::kNotFound, path + ": no support plane (written by `viewsphere clean`)");
+  try {
+    nlohmann::json j;
+    in >> j;
+    const auto& p = j.at("plane");
+    Eigen::Vector4d plane(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>(), p.at(3).get<double>());
+    if (!plane.allFinite() || std::abs(plane.head<3>().norm() - 1.0) > 1e-6)
+      return Status(StatusCode::kCorrupt, path + ": the plane's normal is not a unit vector");
+    return plane;
+  } catch (const std::exception& e) {
+    return Status(StatusCode::kCorrupt, path + ": needs {\"plane\": [nx, ny, nz, d]} (" + e.what() + ")");
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path + ": rename failed: " + ec.message());
-  return Status::Ok();
+}
+
+double SupportZFromPlane(const ObjectVolume& volume, const Eigen::Vector4d& plane) {
+  return -(plane.head<3>().dot(volume.center) + plane[3]);
 }
 
 }  // namespace viewsphere

@@ -8,6 +8,7 @@
 #include <string>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "capture/status.h"
 
@@ -46,5 +47,12 @@ struct ObjectVolume {
 // it does not parse or fails Check(). Write is atomic (temp file + rename).
 StatusOr<ObjectVolume> ReadObjectVolume(const std::string& path);
 Status WriteObjectVolume(const std::string& path, const ObjectVolume& volume);
+
+// The support plane (table) found by the cleanup, SESSION/dense/support_plane.json:
+// n.x + d = 0 in model coordinates, unit n pointing toward the object.
+Status WriteSupportPlane(const std::string& path, const Eigen::Vector4d& plane);
+StatusOr<Eigen::Vector4d> ReadSupportPlane(const std::string& path);
+// ObjectVolume::support_z of `plane`: minus the centre's height above it.
+double SupportZFromPlane(const ObjectVolume& volume, const Eigen::Vector4d& plane);
 
 }  // namespace viewsphere

@@ -172,6 +172,16 @@ TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersAtLeastColmapsThirteen) {
   EXPECT_GE(out.summary["registered"].get<int>(), 13) << Describe(r);
   for (const auto& shot : out.shots)
     if (shot["status"] == "failed") EXPECT_TRUE(shot["reason"].is_string()) << shot.dump();
+  // In file order (not ring order) most shots first fail as too far; templeSR0009 matches its neighbours well
+  // but sees too few of the model's points: lack of geometry, step back. The final retry registers them.
+  const nlohmann::json& sparse = out.shots[8];
+  EXPECT_EQ(sparse["file"], "templeSR0009.png");
+  EXPECT_EQ(sparse["status"], "failed") << sparse.dump();
+  EXPECT_EQ(sparse["triage"], "geometry") << sparse.dump();
+  EXPECT_GE(sparse["inliers"].get<int>(), 30) << sparse.dump();
+  EXPECT_EQ(sparse["hint"]["kind"], "step-back") << sparse.dump();
+  EXPECT_EQ(out.shots[2]["triage"], "far") << out.shots[2].dump();
+  EXPECT_FALSE(out.retries.empty());
 }
 
 TEST(LoopE2eTest, AShotFarFromAllOthersFailsAsFarWithARemedy) {
