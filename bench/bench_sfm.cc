@@ -308,13 +308,16 @@ StatusOr<EngineRun> RunEngine(const Dataset& dataset, const std::string& workspa
 }
 
 // The shots through the guided capture loop, as `viewsphere replay` runs them.
-StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& workspace, bool verbose) {
+StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& workspace, bool verbose,
+                                   int certainty_max_points) {
   CaptureLoopOptions options;
+  if (certainty_max_points >= 0) options.guidance.certainty.max_points = certainty_max_points;
   options.sfm.workspace_dir = workspace;
   options.sfm.known_intrinsics = dataset.intrinsics;
   options.hints_followed = false;
   options.retry_failed_at_finish = true;
-  options.final_colmap_adjust = false;
+  // As `viewsphere replay` does: COLMAP's bundle_adjuster refines the final model (timed as the final BA).
+  options.final_colmap_adjust = true;
   options.guidance.examination.reject_off_hint = false;
   CaptureLoop loop(options);
   VS_RETURN_IF_ERROR(loop.Begin());
@@ -534,11 +537,14 @@ int main(int argc, char** argv) {
   bool verbose = false;
   bool through_loop = false;
   std::vector<int> naive_at;
+  int certainty_max_points = -1;
   app.add_option("--dataset", dataset_name, "temple, snowmiku, synthetic or both (temple and snowmiku)")
       ->check(CLI::IsMember({"temple", "snowmiku", "synthetic", "both"}));
   app.add_flag("--loop", through_loop, "run the shots through the guided capture loop (latency shutter -> new hint)");
   app.add_option("--naive-at", naive_at, "time COLMAP's exhaustive pipeline re-run on the first N shots, for each N")
       ->delimiter(',');
+  app.add_option("--certainty-max-points", certainty_max_points,
+                 "--loop: points the face certainty samples per shot (0 = all; default: guidance's)");
   app.add_option("--datasets", datasets_root, "datasets folder (default: <source>/../shared/datasets)");
   app.add_option("--limit", limit, "snowmiku: only the first N frames (0 = all 97)");
   app.add_flag("--skip-baseline", skip_baseline, "skip COLMAP's exhaustive pipeline (~10 min on all of snowmiku)");
@@ -593,7 +599,7 @@ int main(int argc, char** argv) {
                 dataset.intrinsics.model.c_str(), dataset.intrinsics.ParamsString().c_str());
     const std::string base = workdir + "/" + dataset.label;
     StatusOr<EngineRun> run =
-        through_loop ? RunCaptureLoop(dataset, base + "/loop", verbose) : RunEngine(dataset, base + "/engine", verbose);
+        through_loop ? RunCaptureLoop(dataset, base + "/loop", verbose, certainty_max_points) : RunEngine(dataset, base + "/engine", verbose);
     std::printf("  (%s)\n", through_loop ? "through the guided capture loop, replay settings"
                                           : "engine with the benchmark's pair policy");
     if (!run.ok()) {

@@ -128,6 +128,7 @@ Status CertaintyOptions::Check() const {
     return Status(StatusCode::kInvalidArgument, "certainty: observations_per_sample must be > 0");
   if (face_subdivision < 1 || face_subdivision > 16)
     return Status(StatusCode::kInvalidArgument, "certainty: face_subdivision must be in [1, 16]");
+  if (max_points < 0) return Status(StatusCode::kInvalidArgument, "certainty: max_points must be >= 0 (0 = all)");
   if (!(support_elevation_deg >= -90.0 && support_elevation_deg <= 90.0))
     return Status(StatusCode::kInvalidArgument, "certainty: support_elevation_deg must be in [-90, 90]");
   if (!(min_sample_elevation_deg >= -90.0 && min_sample_elevation_deg <= 90.0))
@@ -174,7 +175,11 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
   }
 
   std::vector<Eigen::Vector3d> observers;
-  for (const ScenePoint& point : view.points) {
+  const size_t stride = options.max_points > 0 && view.points.size() > static_cast<size_t>(options.max_points)
+                            ? (view.points.size() + options.max_points - 1) / static_cast<size_t>(options.max_points)
+                            : 1;
+  for (size_t index = 0; index < view.points.size(); index += stride) {
+    const ScenePoint& point = view.points[index];
     if (point.triangulation_angle_deg < options.min_triangulation_angle_deg) continue;
     if (point.reprojection_error_px > options.max_reprojection_error_px) continue;
     const Eigen::Vector3d p = frame.ToObject(point.xyz);
@@ -190,7 +195,8 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
       if (ray.norm() < 1e-12) continue;
       const Eigen::Vector3d d = ray.normalized();
       // Cameras closer than the median count fully, farther ones by distance.
-      const double weight = std::min(1.0, median_distance / std::max(1e-12, c.norm()));
+      const double weight =
+          static_cast<double>(stride) * std::min(1.0, median_distance / std::max(1e-12, c.norm()));
       result[static_cast<size_t>(icosahedron.FaceContaining(d))].observations += weight;
       for (int f = 0; f < Icosahedron::kNumFaces; ++f) {
         if (icosahedron.face(f).normal.dot(d) < cos_reach) continue;

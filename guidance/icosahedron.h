@@ -70,6 +70,10 @@ struct CertaintyOptions {
   double observations_per_sample = 10.0;
   // Each face is sampled by subdivision^2 directions.
   int face_subdivision = 4;
+  // With more points than this, every k-th point is used with k times the
+  // weight: the certainty stays the same in expectation while its cost stops
+  // growing with the model (it runs after every shot). 0 = all points.
+  int max_points = 8000;
   // Faces whose normal is below this elevation point into the support plane
   // (the table) and are unreachable: the 5 bottom faces. For an object on a
   // stand that can be shot from below, set this and the next to -90.
