@@ -11,25 +11,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include "capture/session_store.h"
+#include "tests/e2e_util.h"
 
 namespace viewsphere {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = ::testing::TempDir() + "session_recorder_test_XXXXXX";
-    EXPECT_NE(::mkdtemp(pattern.data()), nullptr);
-    path_ = pattern;
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string Sub(const std::string& name) const { return path_ + "/" + name; }
-
- private:
-  std::string path_;
-};
+using viewsphere_test::TempDir;
 
 // One scripted result of Next(): a frame, or an error.
 struct Step {
