@@ -23,6 +23,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "capture/memory.h"
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud_ply.h"
 #include "recon/dense_reconstruction.h"
@@ -214,6 +215,7 @@ int RunTemple(const std::string& data, const std::string& dir, const DenseOption
 }  // namespace
 
 int main(int argc, char** argv) {
+  viewsphere::RetainFreedMemory();  // as the viewsphere executable does
   CLI::App app("Dense reconstruction benchmark (docs/dense.md)");
   std::string dir = (fs::temp_directory_path() / "vs_bench_dense").string();
   std::string temple = "/work/shared/datasets/middlebury_templeSparseRing";

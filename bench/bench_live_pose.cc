@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "capture/memory.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "recon/incremental_sfm.h"
@@ -401,6 +402,7 @@ Status RunSnowmiku(const std::string& workdir, int model_shots, int num_candidat
 }  // namespace
 
 int main(int argc, char** argv) {
+  viewsphere::RetainFreedMemory();  // as the viewsphere executable does
   CLI::App app{"Live pose localization: rate on one core and registration prediction vs the engine"};
   std::string dataset = "both";
   int model_shots = 25;

@@ -33,6 +33,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "capture/memory.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "guidance/capture_loop.h"
@@ -319,12 +320,17 @@ StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& wo
   // As `viewsphere replay` does: COLMAP's bundle_adjuster refines the final model (timed as the final BA).
   options.final_colmap_adjust = true;
   options.guidance.examination.reject_off_hint = false;
+  if (verbose)
+    options.sfm.on_progress = [](const std::string& line) {
+      if (line.find("bundle adjustment") != std::string::npos) std::printf("           %s\n", line.c_str());
+    };
   CaptureLoop loop(options);
   VS_RETURN_IF_ERROR(loop.Begin());
   EngineRun run;
   const auto start_all = std::chrono::steady_clock::now();
   for (size_t i = 0; i < dataset.images.size(); ++i) {
     const double cpu_start = ProcessCpuSeconds();
+    const SfmTimings before = loop.sfm().timings();
     StatusOr<ShotOutcome> outcome = loop.ProcessShot(dataset.image_dir + "/" + dataset.images[i]);
     if (!outcome.ok()) return outcome.status();
     run.latency_s.push_back(outcome->latency_ms / 1000.0);
@@ -333,6 +339,23 @@ StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& wo
       std::printf("  shot %3zu %-24s %-10s %6.0f ms (%zu partners, %d registered, hint %s)\n", i + 1,
                   outcome->name.c_str(), ShotStateName(outcome->state), outcome->latency_ms, outcome->partners.size(),
                   outcome->num_registered, HintKindName(outcome->next_hint.kind));
+    if (verbose) {
+      // Step times of this shot (matching and verification are summed over the threads that ran pairs).
+      const SfmTimings& after = loop.sfm().timings();
+      const double engine_ms = 1000.0 * ((after.extraction_s - before.extraction_s) +
+                                         (after.registration_s - before.registration_s) +
+                                         (after.triangulation_s - before.triangulation_s) +
+                                         (after.local_ba_s - before.local_ba_s) + (after.global_ba_s - before.global_ba_s) +
+                                         (after.database_s - before.database_s));
+      std::printf("           sift %4.0f  match %4.0f  verify %3.0f  register %3.0f  triangulate %3.0f  local BA %4.0f"
+                  "  global BA %5.0f  db %3.0f  (ms); rest (matching wall, guidance) %4.0f ms\n",
+                  1000.0 * (after.extraction_s - before.extraction_s), 1000.0 * (after.matching_s - before.matching_s),
+                  1000.0 * (after.verification_s - before.verification_s),
+                  1000.0 * (after.registration_s - before.registration_s),
+                  1000.0 * (after.triangulation_s - before.triangulation_s),
+                  1000.0 * (after.local_ba_s - before.local_ba_s), 1000.0 * (after.global_ba_s - before.global_ba_s),
+                  1000.0 * (after.database_s - before.database_s), outcome->latency_ms - engine_ms);
+    }
   }
   run.registered_in_order = loop.NumRegistered();
   const auto finish_start = std::chrono::steady_clock::now();
@@ -527,6 +550,7 @@ void PrintEngine(const Dataset& dataset, const EngineRun& run) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  viewsphere::RetainFreedMemory();  // as the viewsphere executable does
   CLI::App app{"Per-shot latency of the incremental SfM engine vs COLMAP's exhaustive pipeline"};
   std::string dataset_name = "both";
   std::string datasets_root;

@@ -7,6 +7,7 @@ add_library(viewsphere_capture STATIC
   frame_source.cc
   frame_queue.cc
   source_registry.cc
+  memory.cc
 )
 target_include_directories(viewsphere_capture PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(viewsphere_capture
@@ -23,4 +24,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/intrinsics.cmake)
 
 viewsphere_add_test(capture_core_test
   SOURCES frame_source_test.cc frame_queue_test.cc exif_test.cc
+  LIBS viewsphere_capture)
+# Allocator settings in a process of their own (they are process-wide).
+viewsphere_add_test(memory_test
+  SOURCES memory_test.cc
   LIBS viewsphere_capture)

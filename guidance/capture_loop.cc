@@ -150,17 +150,37 @@ std::vector<std::string> CaptureLoop::ChoosePartners(image_id_t image_id, const 
 
 Status CaptureLoop::Rematch(const std::string& name) {
   const ModelImage* image = sfm_.model().FindImageByName(name);
-  if (image == nullptr || !report_.has_frame) return Status::Ok();
-  const SphericalPose pose = report_.frame.CameraSpherical(image->cam_from_world);
+  if (image == nullptr) return Status::Ok();
   const ShotMatchStatistics stats = sfm_.StatsFor(name);
   std::set<std::string> matched;
   for (const ShotMatchStatistics::Partner& partner : stats.partners) matched.insert(partner.name);
+  // With an object frame: the pair selection's azimuth window. Before it (the
+  // first ring): the angle the two cameras make at the centroid of the points
+  // the new shot sees, against the same window.
+  Eigen::Vector3d seen_center = Eigen::Vector3d::Zero();
+  int num_seen = 0;
+  for (const ModelPoint2D& point2D : image->points2D)
+    if (point2D.point3D_id != kInvalidPoint3DId) {
+      seen_center += sfm_.model().points3D.at(point2D.point3D_id).xyz;
+      ++num_seen;
+    }
+  if (!report_.has_frame && num_seen == 0) return Status::Ok();
+  if (num_seen > 0) seen_center /= num_seen;
+  const Eigen::Vector3d ray = (CameraCenter(image->cam_from_world) - seen_center).normalized();
+  const SphericalPose pose = report_.has_frame ? report_.frame.CameraSpherical(image->cam_from_world) : SphericalPose{};
   std::vector<std::pair<double, std::string>> near;
   for (const auto& [id, other] : sfm_.model().images) {
     if (other.name == name || matched.count(other.name)) continue;
-    const SphericalPose other_pose = report_.frame.CameraSpherical(other.cam_from_world);
-    const double difference = std::abs(WrapDegrees(other_pose.azimuth_deg - pose.azimuth_deg));
-    const bool pole = std::max(pose.elevation_deg, other_pose.elevation_deg) > options_.guidance.pairs.pole_elevation_deg;
+    double difference = 0.0;
+    bool pole = false;
+    if (report_.has_frame) {
+      const SphericalPose other_pose = report_.frame.CameraSpherical(other.cam_from_world);
+      difference = std::abs(WrapDegrees(other_pose.azimuth_deg - pose.azimuth_deg));
+      pole = std::max(pose.elevation_deg, other_pose.elevation_deg) > options_.guidance.pairs.pole_elevation_deg;
+    } else {
+      const Eigen::Vector3d other_ray = (CameraCenter(other.cam_from_world) - seen_center).normalized();
+      difference = std::acos(std::clamp(ray.dot(other_ray), -1.0, 1.0)) * 180.0 / 3.14159265358979323846;
+    }
     if (difference <= options_.guidance.pairs.max_azimuth_difference_deg || pole) near.push_back({difference, other.name});
   }
   std::sort(near.begin(), near.end());
@@ -168,7 +188,7 @@ Status CaptureLoop::Rematch(const std::string& name) {
   for (const auto& [difference, other] : near)
     if (static_cast<int>(partners.size()) < options_.max_rematch_partners) partners.push_back(other);
   if (partners.empty()) return Status::Ok();
-  return sfm_.Match(name, partners);
+  return sfm_.Match(name, partners, IncrementalSfm::Matching::kGuidedByPoses);
 }
 
 Status CaptureLoop::UpdateModel() {
@@ -285,12 +305,21 @@ Status CaptureLoop::RetryFailed() {
     for (Shot& shot : shots_) {
       if (shot.state != ShotState::kFailed) continue;
       const auto start = std::chrono::steady_clock::now();
-      // Registered shots, most recent first, within the cap.
+      // Registered shots it was not matched with yet, nearest in capture order
+      // first (the walk is continuous in time: its neighbours in time are its
+      // likeliest neighbours in space), within the cap.
+      std::set<std::string> matched;
+      for (const ShotMatchStatistics::Partner& partner : sfm_.StatsFor(shot.name).partners) matched.insert(partner.name);
+      const std::ptrdiff_t index = static_cast<std::ptrdiff_t>(shot_index_.at(shot.image_id));
+      std::vector<std::pair<std::ptrdiff_t, std::string>> candidates;
+      for (size_t k = 0; k < shots_.size(); ++k)
+        if (shots_[k].state == ShotState::kRegistered && !matched.count(shots_[k].name))
+          candidates.push_back({std::abs(static_cast<std::ptrdiff_t>(k) - index), shots_[k].name});
+      std::sort(candidates.begin(), candidates.end());
       std::vector<std::string> partners;
-      for (auto it = shots_.rbegin(); it != shots_.rend(); ++it)
-        if (it->state == ShotState::kRegistered && static_cast<int>(partners.size()) < options_.max_match_partners)
-          partners.push_back(it->name);
-      VS_RETURN_IF_ERROR(sfm_.Match(shot.name, partners));
+      for (const auto& [distance, name] : candidates)
+        if (static_cast<int>(partners.size()) < options_.max_match_partners) partners.push_back(name);
+      if (!partners.empty()) VS_RETURN_IF_ERROR(sfm_.Match(shot.name, partners));
       StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot.name);
       if (!registered.ok()) return registered.status();
       if (registered->outcome != RegisterOutcome::kRegistered) continue;

@@ -17,6 +17,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// [v]x, the cross-product matrix: E = [t]x R.
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
 constexpr camera_id_t kCameraId = 1;
 constexpr double kRadToDeg = 180.0 / M_PI;
 
@@ -113,6 +120,10 @@ Status IncrementalSfmOptions::Check() const {
   if (max_reprojection_error_px <= 0.0)
     return Status(StatusCode::kInvalidArgument, "max_reprojection_error_px must be > 0");
   if (local_ba_num_images < 0) return Status(StatusCode::kInvalidArgument, "local_ba_num_images must be >= 0");
+  if (pair_extension_min_inliers < 0 || pair_extension_min_points < 1)
+    return Status(StatusCode::kInvalidArgument, "pair_extension_min_inliers must be >= 0, pair_extension_min_points >= 1");
+  if (!(guided_max_epipolar_error_px > 0.0))
+    return Status(StatusCode::kInvalidArgument, "guided_max_epipolar_error_px must be > 0");
   return Status::Ok();
 }
 
@@ -293,7 +304,8 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path,
   return result;
 }
 
-Status IncrementalSfm::Match(const std::string& name, const std::vector<std::string>& partner_names) {
+Status IncrementalSfm::Match(const std::string& name, const std::vector<std::string>& partner_names,
+                             Matching matching) {
   if (!begun_) return Status(StatusCode::kFailedPrecondition, "call IncrementalSfm::Begin before Match");
   Shot* shot = FindShot(name);
   if (!shot) return Status(StatusCode::kNotFound, "no shot named " + name + " was added; call AddImage first");
@@ -322,8 +334,17 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
       pair->image_id2 = second->image_id;
       {
         ScopedTimer timer(&matching_s[i]);
-        raw_matches[i] =
-            MatchSiftFeatures(first->features.descriptors, second->features.descriptors, options_.matching);
+        if (matching == Matching::kGuidedByPoses && first->registered && second->registered) {
+          const Rigid3d second_from_first =
+              model_.images.at(second->image_id).cam_from_world * model_.images.at(first->image_id).cam_from_world.Inverse();
+          const Eigen::Matrix3d E = Skew(second_from_first.translation) * second_from_first.rotation.toRotationMatrix();
+          raw_matches[i] = MatchSiftFeaturesGuided(first->features.descriptors, second->features.descriptors,
+                                                   first->normalized, second->normalized, E,
+                                                   options_.guided_max_epipolar_error_px / focal, options_.matching);
+        } else {
+          raw_matches[i] =
+              MatchSiftFeatures(first->features.descriptors, second->features.descriptors, options_.matching);
+        }
       }
       pair->num_matches = static_cast<int>(raw_matches[i].size());
       {
@@ -739,7 +760,20 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
   for (const auto& [feature, point] : correspondences) features.insert(feature);
   shot->last_correspondences = static_cast<int>(features.size());
   shot->last_pose_inliers = 0;
+  std::vector<std::pair<uint32_t, point3D_id_t>> list(correspondences.begin(), correspondences.end());
   if (shot->last_correspondences < options_.min_correspondences) {
+    std::vector<int> agreeing;
+    std::string partner_name;
+    if (const std::optional<Rigid3d> pose = PoseFromPair(*shot, list, &agreeing, &partner_name)) {
+      AddWithObservations(shot, *pose, list, agreeing);
+      shot->last_pose_inliers = static_cast<int>(agreeing.size());
+      result.outcome = RegisterOutcome::kRegistered;
+      result.num_inliers = shot->last_pose_inliers;
+      result.message = shot->name + " registered from its two-view geometry with " + partner_name + ": " +
+                       std::to_string(agreeing.size()) + " of " + std::to_string(shot->last_correspondences) +
+                       " matches to model points agree on the baseline";
+      return result;
+    }
     if (best_inliers < options_.min_inliers_to_register) {
       result.message = shot->name + " matches no shot of the model well (best " + std::to_string(best_inliers) +
                        " inlier matches" + (best_name.empty() ? std::string() : " with " + best_name) + ", need " +
@@ -753,7 +787,6 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
     return result;
   }
 
-  std::vector<std::pair<uint32_t, point3D_id_t>> list(correspondences.begin(), correspondences.end());
   std::vector<Eigen::Vector2d> normalized;
   std::vector<Eigen::Vector3d> xyz;
   normalized.reserve(list.size());
@@ -775,11 +808,22 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
     return result;
   }
 
-  AddToModel(shot, pose.cam_from_world);
+  AddWithObservations(shot, pose.cam_from_world, list, pose.inliers);
+  result.outcome = RegisterOutcome::kRegistered;
+  result.num_inliers = shot->last_pose_inliers;
+  result.message = shot->name + " registered: " + std::to_string(shot->last_pose_inliers) + " of " +
+                   std::to_string(shot->last_correspondences) + " matches to model points agree";
+  return result;
+}
+
+void IncrementalSfm::AddWithObservations(Shot* shot, const Rigid3d& cam_from_world,
+                                         const std::vector<std::pair<uint32_t, point3D_id_t>>& correspondences,
+                                         const std::vector<int>& inliers) {
+  AddToModel(shot, cam_from_world);
   // One observation per feature and per point: the candidate with the smallest error.
   std::map<uint32_t, std::pair<double, point3D_id_t>> best_for_feature;
-  for (int i : pose.inliers) {
-    const auto& [feature, point] = list[i];
+  for (int i : inliers) {
+    const auto& [feature, point] = correspondences[i];
     const double error = ObservationError(shot->image_id, feature, model_.points3D.at(point).xyz);
     if (error > options_.absolute_pose.max_error_px) continue;
     auto it = best_for_feature.find(feature);
@@ -790,11 +834,81 @@ StatusOr<RegisterResult> IncrementalSfm::TryRegister(Shot* shot) {
     if (model_.points3D.count(point) && !ImageObserves(shot->image_id, point))
       AddObservation(point, shot->image_id, feature);
   }
-  result.outcome = RegisterOutcome::kRegistered;
-  result.num_inliers = shot->last_pose_inliers;
-  result.message = shot->name + " registered: " + std::to_string(shot->last_pose_inliers) + " of " +
-                   std::to_string(shot->last_correspondences) + " matches to model points agree";
-  return result;
+}
+
+std::optional<Rigid3d> IncrementalSfm::PoseFromPair(
+    const Shot& shot, const std::vector<std::pair<uint32_t, point3D_id_t>>& correspondences,
+    std::vector<int>* agreeing, std::string* partner_name) const {
+  if (options_.pair_extension_min_inliers <= 0 ||
+      static_cast<int>(correspondences.size()) < options_.pair_extension_min_points)
+    return std::nullopt;
+  const double focal = SfmMeanFocal(camera_);
+  const double max_error = options_.absolute_pose.max_error_px / focal;
+  // Registered partners with a verified pair, most inliers first.
+  std::vector<std::pair<int, image_id_t>> candidates;
+  for (image_id_t partner_id : shot.partners) {
+    if (!model_.images.count(partner_id)) continue;
+    const Pair& pair = *FindPair(shot.image_id, partner_id);
+    const int inliers = static_cast<int>(pair.geometry.inliers.size());
+    if (pair.geometry.verified && inliers >= options_.pair_extension_min_inliers)
+      candidates.push_back({inliers, partner_id});
+  }
+  std::sort(candidates.begin(), candidates.end(), std::greater<>());
+  for (const auto& [inliers, partner_id] : candidates) {
+    const Pair& pair = *FindPair(shot.image_id, partner_id);
+    const Rigid3d shot_from_partner =
+        pair.image_id1 == partner_id ? pair.geometry.cam2_from_cam1 : pair.geometry.cam2_from_cam1.Inverse();
+    const Rigid3d& partner_from_world = model_.images.at(partner_id).cam_from_world;
+    // shot_from_world(X) = a(X) + s * t with a(X) = R (partner_from_world X)
+    // and t the unit baseline: each correspondence's projection is linear in s.
+    const Eigen::Vector3d t = shot_from_partner.translation.normalized();
+    auto project = [&](double s, const Eigen::Vector3d& xyz) -> std::optional<Eigen::Vector2d> {
+      const Eigen::Vector3d p = shot_from_partner.rotation * (partner_from_world * xyz) + s * t;
+      if (p.z() <= 1e-12) return std::nullopt;
+      return Eigen::Vector2d(p.head<2>() / p.z());
+    };
+    std::vector<double> scales;
+    for (const auto& [feature, point] : correspondences) {
+      const Eigen::Vector3d a = shot_from_partner.rotation * (partner_from_world * model_.points3D.at(point).xyz);
+      const Eigen::Vector2d& x = shot.normalized[feature];
+      // s (t_xy - x t_z) = x a_z - a_xy, least squares over both rows.
+      const Eigen::Vector2d c = t.head<2>() - x * t.z();
+      const Eigen::Vector2d b = x * a.z() - a.head<2>();
+      if (c.squaredNorm() > 1e-18) scales.push_back(c.dot(b) / c.squaredNorm());
+    }
+    // The length most correspondences agree with (each one proposes one).
+    double best_scale = 0.0;
+    std::vector<int> best;
+    for (double s : scales) {
+      if (!(s > 0.0)) continue;  // the baseline points the way the essential matrix says
+      std::vector<int> agree;
+      for (size_t i = 0; i < correspondences.size(); ++i) {
+        const std::optional<Eigen::Vector2d> x = project(s, model_.points3D.at(correspondences[i].second).xyz);
+        if (x && (*x - shot.normalized[correspondences[i].first]).norm() <= max_error) agree.push_back(static_cast<int>(i));
+      }
+      if (agree.size() > best.size()) {
+        best = std::move(agree);
+        best_scale = s;
+      }
+    }
+    if (static_cast<int>(best.size()) < options_.pair_extension_min_points) continue;
+    // Refine the length on the agreeing correspondences.
+    double numerator = 0.0, denominator = 0.0;
+    for (int i : best) {
+      const Eigen::Vector3d a =
+          shot_from_partner.rotation * (partner_from_world * model_.points3D.at(correspondences[i].second).xyz);
+      const Eigen::Vector2d& x = shot.normalized[correspondences[i].first];
+      const Eigen::Vector2d c = t.head<2>() - x * t.z();
+      numerator += c.dot(x * a.z() - a.head<2>());
+      denominator += c.squaredNorm();
+    }
+    if (denominator > 1e-18 && numerator / denominator > 0.0) best_scale = numerator / denominator;
+    *agreeing = std::move(best);
+    *partner_name = shots_.at(partner_id)->name;
+    return Rigid3d(shot_from_partner.rotation * partner_from_world.rotation,
+                   shot_from_partner.rotation * partner_from_world.translation + best_scale * t);
+  }
+  return std::nullopt;
 }
 
 void IncrementalSfm::TriangulatePair(image_id_t image_id1, image_id_t image_id2) {
@@ -932,9 +1046,11 @@ Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
     config.variable_images.insert(last_registered_);
     for (size_t i = 0; i < ranked.size() && static_cast<int>(i) < options_.local_ba_num_images; ++i)
       config.variable_images.insert(ranked[i].second);
-    for (image_id_t id : config.variable_images)
+    for (image_id_t id : config.variable_images) {
+      if (!options_.local_ba_all_points && id != last_registered_) continue;
       for (const ModelPoint2D& point2D : model_.images.at(id).points2D)
         if (point2D.point3D_id != kInvalidPoint3DId) config.variable_points.insert(point2D.point3D_id);
+    }
     ba_options = options_.local_ba;
   }
   StatusOr<BundleAdjustmentSummary> summary = AdjustBundle(&model_, config, ba_options);
@@ -949,9 +1065,11 @@ Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
   }
   char line[256];
   std::snprintf(line, sizeof(line),
-                "%s bundle adjustment: %d images, %d points, rms %.2f -> %.2f px, %d observations filtered",
+                "%s bundle adjustment: %d images, %d points, %d observations, %d iterations, %.0f ms, rms %.2f -> "
+                "%.2f px, %d observations filtered",
                 scope == AdjustScope::kGlobal ? "global" : "local", summary->num_variable_images,
-                summary->num_variable_points, summary->initial_rms_px, summary->final_rms_px, removed);
+                summary->num_variable_points, summary->num_residuals, summary->iterations, 1000.0 * summary->seconds,
+                summary->initial_rms_px, summary->final_rms_px, removed);
   Progress(line);
   return Status::Ok();
 }

@@ -65,6 +65,9 @@ struct IncrementalSfmOptions {
   SiftOptions sift;           // extraction (max_image_size, max_num_features, thresholds)
   SiftMatchOptions matching;  // ratio test, distance, cross check
   TwoViewOptions two_view;    // essential-matrix verification of each pair
+  // Matching::kGuidedByPoses: largest distance of a keypoint from the
+  // epipolar line of its candidate, pixels (the poses are still refined).
+  double guided_max_epipolar_error_px = 4.0;
 
   // Initialization from two shots: at least this many verified inliers ...
   int init_min_num_inliers = 100;
@@ -83,6 +86,16 @@ struct IncrementalSfmOptions {
   // ... that are at least this fraction of the correspondences.
   double min_inlier_ratio = 0.25;
   AbsolutePoseOptions absolute_pose;  // PnP RANSAC threshold and iterations
+  // When PnP cannot place a shot (too few of its features see model points,
+  // typically the first shot into a part of the object the model has not
+  // reached), it is placed from its verified two-view geometry with a
+  // registered shot: the relative rotation and baseline direction of that
+  // pair, with only the baseline's length taken from the model's points.
+  // The pair needs at least this many inliers (0 = off) ...
+  int pair_extension_min_inliers = 50;
+  // ... and at least this many 2D-3D correspondences must agree on the
+  // length (one number, so a handful fixes it).
+  int pair_extension_min_points = 4;
 
   // Triangulation and filtering: smallest angle of a new point, degrees ...
   double min_tri_angle_deg = 1.5;
@@ -92,6 +105,11 @@ struct IncrementalSfmOptions {
   // Local bundle adjustment: the newest shot and up to this many others that
   // share the most points with it.
   int local_ba_num_images = 6;
+  // Points refined by the local adjustment: those the newest shot sees (false)
+  // or those any of the local shots see (true, COLMAP's choice). The newest
+  // shot's points are what it changed; the others' points wait for the global
+  // adjustment, which keeps the local cost from growing with the track lengths.
+  bool local_ba_all_points = false;
   // Local: few iterations and a robust loss (a fresh shot may carry outliers).
   BundleAdjustmentOptions local_ba{.max_iterations = 25, .loss_scale_px = 1.0, .function_tolerance = 1e-4};
   // Global: plain least squares on the filtered model (intrinsics refinement is
@@ -197,7 +215,12 @@ class IncrementalSfm {
 
   // Matches `name` with each partner (names of added shots) and verifies the
   // pairs; pairs matched before are skipped. kNotFound names an unknown shot.
-  Status Match(const std::string& name, const std::vector<std::string>& partner_names);
+  // kGuidedByPoses: a pair of two registered shots compares only keypoints
+  // near each other's epipolar lines under their poses (far cheaper than the
+  // full comparison; other pairs are matched in full).
+  enum class Matching { kFull, kGuidedByPoses };
+  Status Match(const std::string& name, const std::vector<std::string>& partner_names,
+               Matching matching = Matching::kFull);
 
   // Places the shot: with no model yet, tries to start one from it and the
   // earlier shot it matched best with enough baseline; else registers it in
@@ -259,7 +282,17 @@ class IncrementalSfm {
   void UpdateNormalized(Shot* shot) const;
   StatusOr<RegisterResult> TryInitialize(Shot* shot);
   StatusOr<RegisterResult> TryRegister(Shot* shot);
+  // The pose of `shot` from its best verified pair with a registered shot and
+  // the baseline length that most `correspondences` (feature, point) agree
+  // with; nullopt when no pair qualifies. `agreeing` gets those correspondences.
+  std::optional<Rigid3d> PoseFromPair(const Shot& shot,
+                                      const std::vector<std::pair<uint32_t, point3D_id_t>>& correspondences,
+                                      std::vector<int>* agreeing, std::string* partner_name) const;
   void AddToModel(Shot* shot, const Rigid3d& cam_from_world);
+  // AddToModel, then one observation per feature for the `inliers` of `correspondences`.
+  void AddWithObservations(Shot* shot, const Rigid3d& cam_from_world,
+                           const std::vector<std::pair<uint32_t, point3D_id_t>>& correspondences,
+                           const std::vector<int>& inliers);
   point3D_id_t AddPoint(const Eigen::Vector3d& xyz, const std::vector<TrackElement>& track);
   void AddObservation(point3D_id_t point_id, image_id_t image_id, uint32_t point2D_idx);
   void DeleteObservation(image_id_t image_id, uint32_t point2D_idx);

@@ -201,6 +201,60 @@ TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
     EXPECT_EQ(database->KeypointCounts()->at(id), static_cast<int>(image.points2D.size()));
 }
 
+// Placing shots from their two-view geometry when PnP cannot: with PnP made
+// impossible (a correspondence minimum no shot reaches), templeSR0010, 0009
+// and 0008 each join from their verified pair with a registered neighbour
+// ~24 degrees away, only the baseline length taken from the model's points;
+// the poses agree with the ground truth. Switched off, the same shots fail.
+TEST(IncrementalSfmPairExtensionTest, PlacesShotsFromTheirPairWhenPnPCannot) {
+  StatusOr<std::map<std::string, MiddleburyCamera>> truth = ReadMiddleburyCameras(kTempleDir + "/templeSR_par.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status().ToString();
+  std::map<std::string, Rigid3d> reference;
+  for (const auto& [name, camera] : *truth) reference[name] = camera.cam_from_world;
+  for (const bool extension : {true, false}) {
+    SCOPED_TRACE(extension ? "pair extension on" : "pair extension off");
+    const std::string dir = MakeTempDir("pair_extension");
+    IncrementalSfmOptions options = TempleOptions(dir + "/work");
+    options.min_correspondences = 1000000;
+    if (!extension) options.pair_extension_min_inliers = 0;
+    IncrementalSfm sfm(options);
+    ASSERT_TRUE(sfm.Begin().ok());
+    std::vector<std::string> names;
+    for (int index : {1, 2, 10, 9, 8}) {
+      StatusOr<ImageAddResult> added = sfm.AddImage(TempleImage(index));
+      ASSERT_TRUE(added.ok()) << added.status().ToString();
+      StatusOr<RegisterResult> result = FeedShot(&sfm, added->name, names);
+      ASSERT_TRUE(result.ok()) << result.status().ToString();
+      names.push_back(added->name);
+      if (index == 2) ASSERT_EQ(result->outcome, RegisterOutcome::kInitialized) << result->message;
+      if (index == 1 || index == 2) continue;
+      if (extension) {
+        EXPECT_EQ(result->outcome, RegisterOutcome::kRegistered) << result->message;
+        EXPECT_THAT(result->message, HasSubstr("two-view geometry"));
+        EXPECT_GE(result->num_inliers, options.pair_extension_min_points);
+      } else {
+        EXPECT_EQ(result->outcome, RegisterOutcome::kNotRegistered) << result->message;
+      }
+    }
+    if (extension) {
+      ASSERT_EQ(sfm.NumRegistered(), 5);
+      ASSERT_TRUE(sfm.Adjust(AdjustScope::kGlobal).ok());
+      StatusOr<PoseErrors> errors = ComparePoses(ModelPoses(sfm.model()), reference);
+      ASSERT_TRUE(errors.ok()) << errors.status().ToString();
+      EXPECT_EQ(errors->num_compared, 5);
+      // A five-shot arc of ~72 degrees is weak geometry (the full ring reaches ~0.2 degrees).
+      EXPECT_LE(errors->median_rotation_deg, 1.0);
+      EXPECT_LE(errors->max_rotation_deg, 2.0);
+      EXPECT_LE(errors->median_position, 0.01);
+      std::printf("pair extension: median %.3f deg, max %.3f deg, median position %.4f m\n", errors->median_rotation_deg,
+                  errors->max_rotation_deg, errors->median_position);
+    } else {
+      EXPECT_EQ(sfm.NumRegistered(), 2);
+    }
+    fs::remove_all(dir);
+  }
+}
+
 // A small model (templeSR0001, 0002 and 0011) for the outcomes around it.
 class TempleOutcomesTest : public ::testing::Test {
  protected:

@@ -27,6 +27,11 @@ viewsphere_add_test(sfm_geometry_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/sfm_geometry_test.cc
   LIBS viewsphere_recon
   TIMEOUT 60)
+# SIFT keypoint convention and bias, guided matching (one real image pair).
+viewsphere_add_test(sfm_features_test
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/sfm_features_test.cc
+  LIBS viewsphere_recon
+  TIMEOUT 60)
 # The engine on templeSparseRing with the ground truth, its outcomes and
 # colmap failures (fake colmap scripts on PATH), and COLMAP reading its output.
 viewsphere_add_test(incremental_sfm_test

@@ -38,6 +38,46 @@ struct ReprojectionCost {
   Eigen::Vector2d observed_;
 };
 
+// The same residual with the camera's parameters held fixed (known
+// intrinsics, or not refined in this adjustment): 10-dimensional Jets instead
+// of 10 + the camera's.
+struct FixedCameraCost {
+  FixedCameraCost(SfmCameraModel model, const std::vector<double>& camera, const Eigen::Vector2d& observed)
+      : cost_(model, observed), camera_(camera) {
+    VS_CHECK(camera_.size() <= kMaxParams);
+  }
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* xyz, T* residuals) const {
+    T camera[kMaxParams];
+    for (size_t k = 0; k < camera_.size(); ++k) camera[k] = T(camera_[k]);
+    return cost_(q, t, xyz, camera, residuals);
+  }
+  static constexpr size_t kMaxParams = 12;
+  ReprojectionCost cost_;
+  std::vector<double> camera_;
+};
+
+// ... and with the pose held fixed too (an image outside a local adjustment,
+// or the gauge image): only the point varies, 3-dimensional Jets (COLMAP's
+// constant-pose cost).
+struct FixedPoseCost {
+  FixedPoseCost(SfmCameraModel model, const std::vector<double>& camera, const Rigid3d& cam_from_world,
+                const Eigen::Vector2d& observed)
+      : cost_(model, camera, observed),
+        q_{cam_from_world.rotation.w(), cam_from_world.rotation.x(), cam_from_world.rotation.y(),
+           cam_from_world.rotation.z()},
+        t_{cam_from_world.translation.x(), cam_from_world.translation.y(), cam_from_world.translation.z()} {}
+  template <typename T>
+  bool operator()(const T* xyz, T* residuals) const {
+    const T q[4] = {T(q_[0]), T(q_[1]), T(q_[2]), T(q_[3])};
+    const T t[3] = {T(t_[0]), T(t_[1]), T(t_[2])};
+    return cost_(q, t, xyz, residuals);
+  }
+  FixedCameraCost cost_;
+  double q_[4];
+  double t_[3];
+};
+
 template <int kNumParams>
 ceres::CostFunction* MakeCost(SfmCameraModel model, const Eigen::Vector2d& observed) {
   return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3, kNumParams>(
@@ -144,6 +184,10 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
     }
     return it->second;
   };
+  auto pose_variable = [&](image_id_t image_id) {
+    return config.variable_images.count(image_id) > 0 &&
+           !(config.has_fixed_pose_image && config.fixed_pose_image == image_id);
+  };
   auto add_point = [&](point3D_id_t point_id, ModelPoint3D& point) {
     bool observed_by_variable = false;
     for (const TrackElement& element : point.track)
@@ -153,9 +197,24 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
       const ModelImage& image = model->images.at(element.image_id);
       const ModelCamera& camera = model->cameras.at(image.camera_id);
       const SfmCameraModel camera_model = *SfmCameraModelFromName(camera.intrinsics.model);
-      PoseBlock& pose = pose_of(element.image_id);
-      problem.AddResidualBlock(MakeCost(camera_model, image.points2D[element.point2D_idx].xy), loss, pose.q, pose.t,
-                               point.xyz.data(), cameras[image.camera_id].data());
+      const Eigen::Vector2d& observed = image.points2D[element.point2D_idx].xy;
+      // Blocks that stay fixed are folded into the residual: Ceres then
+      // differentiates only what varies.
+      if (options.refine_intrinsics) {
+        PoseBlock& pose = pose_of(element.image_id);
+        problem.AddResidualBlock(MakeCost(camera_model, observed), loss, pose.q, pose.t, point.xyz.data(),
+                                 cameras[image.camera_id].data());
+      } else if (pose_variable(element.image_id)) {
+        PoseBlock& pose = pose_of(element.image_id);
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FixedCameraCost, 2, 4, 3, 3>(
+                                     new FixedCameraCost(camera_model, cameras[image.camera_id], observed)),
+                                 loss, pose.q, pose.t, point.xyz.data());
+      } else {
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<FixedPoseCost, 2, 3>(
+                new FixedPoseCost(camera_model, cameras[image.camera_id], image.cam_from_world, observed)),
+            loss, point.xyz.data());
+      }
       ++summary.num_residuals;
     }
     used_points.insert(point_id);
@@ -176,9 +235,7 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
 
   for (auto& [image_id, pose] : poses) {
     problem.SetManifold(pose.q, new ceres::QuaternionManifold());
-    const bool variable = config.variable_images.count(image_id) > 0 &&
-                          !(config.has_fixed_pose_image && config.fixed_pose_image == image_id);
-    if (!variable) {
+    if (!pose_variable(image_id)) {
       problem.SetParameterBlockConstant(pose.q);
       problem.SetParameterBlockConstant(pose.t);
       continue;

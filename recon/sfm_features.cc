@@ -118,9 +118,15 @@ SiftFeatures ExtractSiftFeatures(const cv::Mat& image, const SiftOptions& option
   for (int i = 0; i < n; ++i) {
     const cv::KeyPoint& kp = cv_keypoints[order[i]];
     SiftKeypoint& keypoint = features.keypoints[i];
-    // OpenCV puts the centre of the top-left pixel at 0, COLMAP at 0.5.
-    keypoint.x = static_cast<float>((kp.pt.x + 0.5) * scale_x);
-    keypoint.y = static_cast<float>((kp.pt.y + 0.5) * scale_y);
+    // OpenCV puts the centre of the top-left pixel at 0, COLMAP at 0.5. And
+    // OpenCV 4.6's SIFT reports every keypoint 0.25 px right of and below
+    // where it is: its doubled first octave is resampled pixel-centre aligned
+    // but read back as x' = 2x (opencv/opencv#23123, fixed only by 4.8's
+    // enable_precise_upscale). A bias common to all keypoints acts like a
+    // shifted principal point: a rotation error of ~0.02 degrees per camera.
+    constexpr double kOpenCvUpscaleBias = 0.25;
+    keypoint.x = static_cast<float>((kp.pt.x + 0.5 - kOpenCvUpscaleBias) * scale_x);
+    keypoint.y = static_cast<float>((kp.pt.y + 0.5 - kOpenCvUpscaleBias) * scale_y);
     keypoint.scale = static_cast<float>(0.5 * kp.size * 0.5 * (scale_x + scale_y));
     keypoint.orientation = static_cast<float>(kp.angle * M_PI / 180.0);
 
@@ -171,6 +177,54 @@ std::vector<FeatureMatch> MatchSiftFeatures(const SiftDescriptors& descriptors1,
         best12[start + r].Offer(value, j);
         best_for_j.Offer(value, start + r);
       }
+    }
+  }
+  for (int i = 0; i < n1; ++i) {
+    const int j = Accept(best12[i], options);
+    if (j < 0) continue;
+    if (options.cross_check && Accept(best21[j], options) != i) continue;
+    matches.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
+  }
+  return matches;
+}
+
+std::vector<FeatureMatch> MatchSiftFeaturesGuided(const SiftDescriptors& descriptors1,
+                                                  const SiftDescriptors& descriptors2,
+                                                  const std::vector<Eigen::Vector2d>& normalized1,
+                                                  const std::vector<Eigen::Vector2d>& normalized2,
+                                                  const Eigen::Matrix3d& E, double max_epipolar_error,
+                                                  const SiftMatchOptions& options) {
+  VS_CHECK_MSG(options.Check().ok(), options.Check().message());
+  const int n1 = static_cast<int>(descriptors1.rows());
+  const int n2 = static_cast<int>(descriptors2.rows());
+  VS_CHECK(static_cast<int>(normalized1.size()) == n1 && static_cast<int>(normalized2.size()) == n2);
+  std::vector<FeatureMatch> matches;
+  if (n1 < 1 || n2 < 1) return matches;
+  // Epipolar lines in the second image, scaled so that l . (x2, 1) is the
+  // distance of x2 to the line.
+  std::vector<Eigen::Vector3f> lines(n1);
+  for (int i = 0; i < n1; ++i) {
+    const Eigen::Vector3d l = E * Eigen::Vector3d(normalized1[i].x(), normalized1[i].y(), 1.0);
+    const double norm = l.head<2>().norm();
+    lines[i] = norm > 0.0 ? Eigen::Vector3f((l / norm).cast<float>()) : Eigen::Vector3f(0.0f, 0.0f, 1e30f);
+  }
+  std::vector<float> x2(n2), y2(n2);
+  for (int j = 0; j < n2; ++j) {
+    x2[j] = static_cast<float>(normalized2[j].x());
+    y2[j] = static_cast<float>(normalized2[j].y());
+  }
+  const Eigen::Matrix<float, Eigen::Dynamic, 128, Eigen::RowMajor> f1 = ToFloat(descriptors1);
+  const Eigen::Matrix<float, Eigen::Dynamic, 128, Eigen::RowMajor> f2 = ToFloat(descriptors2);
+  const float threshold = static_cast<float>(max_epipolar_error);
+  std::vector<BestTwo> best12(n1);
+  std::vector<BestTwo> best21(n2);
+  for (int i = 0; i < n1; ++i) {
+    const Eigen::Vector3f& l = lines[i];
+    for (int j = 0; j < n2; ++j) {
+      if (std::abs(l.x() * x2[j] + l.y() * y2[j] + l.z()) > threshold) continue;
+      const float value = f1.row(i).dot(f2.row(j));
+      best12[i].Offer(value, j);
+      best21[j].Offer(value, i);
     }
   }
   for (int i = 0; i < n1; ++i) {

@@ -74,4 +74,17 @@ struct FeatureMatch {
 std::vector<FeatureMatch> MatchSiftFeatures(const SiftDescriptors& descriptors1, const SiftDescriptors& descriptors2,
                                             const SiftMatchOptions& options);
 
+// Guided matching (COLMAP's guided_matching) for two shots whose poses are
+// known: only keypoint pairs within `max_epipolar_error` (normalized image
+// units) of each other's epipolar line under `E` (x2^T E x1 = 0 for the
+// normalized, undistorted coordinates) are compared, and the ratio test and
+// cross check run among those. Compares ~1-2 % of the pairs the full product
+// does; used for the second round of matches of a registered shot.
+std::vector<FeatureMatch> MatchSiftFeaturesGuided(const SiftDescriptors& descriptors1,
+                                                  const SiftDescriptors& descriptors2,
+                                                  const std::vector<Eigen::Vector2d>& normalized1,
+                                                  const std::vector<Eigen::Vector2d>& normalized2,
+                                                  const Eigen::Matrix3d& E, double max_epipolar_error,
+                                                  const SiftMatchOptions& options);
+
 }  // namespace viewsphere

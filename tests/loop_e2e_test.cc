@@ -150,7 +150,7 @@ TEST(LoopE2eTest, ReplayOfASyntheticWalkRegistersHintsAndWritesTheModel) {
   EXPECT_NE(again.err.find("resume"), std::string::npos) << Describe(again);
 }
 
-TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersAtLeastColmapsThirteen) {
+TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersMoreThanColmapsThirteen) {
   const std::string temple = std::string(VIEWSPHERE_SOURCE_DIR) + "/../shared/datasets/middlebury_templeSparseRing";
   ASSERT_TRUE(fs::exists(temple + "/templeSR0001.png")) << "dataset missing: " << temple;
   TempDir tmp;
@@ -169,7 +169,9 @@ TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersAtLeastColmapsThirteen) {
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_EQ(out.shots.size(), 16u);
-  EXPECT_GE(out.summary["registered"].get<int>(), 13) << Describe(r);
+  // COLMAP's exhaustive pipeline registers 13: templeSR0003, 0004 and 0014 see
+  // too few model points for PnP and join from their two-view geometry.
+  EXPECT_EQ(out.summary["registered"].get<int>(), 16) << Describe(r);
   for (const auto& shot : out.shots)
     if (shot["status"] == "failed") EXPECT_TRUE(shot["reason"].is_string()) << shot.dump();
   // In file order (not ring order) most shots first fail as too far; templeSR0009 matches its neighbours well

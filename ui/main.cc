@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include "fixtures/synthetic_source.h"
+#include "capture/memory.h"
 #include "ui/commands.h"
 
 namespace viewsphere {
@@ -26,6 +27,7 @@ int ReportError(const Status& status) {
 
 int main(int argc, char** argv) {
   using namespace viewsphere;
+  RetainFreedMemory();
   CommandContext context{MakeBuiltinRegistry(), 0};
   // The synthetic world is a frame source too (demo, tests, benchmarks).
   context.registry.Register(MakeSyntheticBackend());
