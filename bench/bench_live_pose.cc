@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_stats.h"
 #include "capture/memory.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
@@ -38,29 +39,15 @@ using namespace viewsphere;
 
 namespace {
 
+using bench::LoadAverage;
+using bench::Percentile;
+
 constexpr double kDeg = M_PI / 180.0;
 
 double ThreadCpuSeconds() {
   timespec t;
   ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
   return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-
-std::string LoadAverage() {
-  double load[3] = {0, 0, 0};
-  if (::getloadavg(load, 3) < 0) return "unknown";
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.1f %.1f %.1f", load[0], load[1], load[2]);
-  return buffer;
-}
-
-double Percentile(std::vector<double> values, double q) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const double pos = q * (values.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(values.size() - 1, lo + 1);
-  return values[lo] + (pos - lo) * (values[hi] - values[lo]);
 }
 
 // One candidate shot: the preview frame (any size, localized at 640 px) and

@@ -33,6 +33,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "bench/bench_stats.h"
 #include "capture/memory.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
@@ -46,6 +47,10 @@ namespace fs = std::filesystem;
 using namespace viewsphere;
 
 namespace {
+
+using bench::LoadAverage;
+using bench::Percentile;
+using bench::Slope;
 
 struct Dataset {
   std::string label;
@@ -64,38 +69,8 @@ double ProcessCpuSeconds() {
   return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
-std::string LoadAverage() {
-  double load[3] = {0, 0, 0};
-  if (::getloadavg(load, 3) < 0) return "unknown";
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.1f %.1f %.1f", load[0], load[1], load[2]);
-  return buffer;
-}
-
 double Seconds(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-double Percentile(std::vector<double> values, double q) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const double pos = q * (values.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(values.size() - 1, lo + 1);
-  return values[lo] + (pos - lo) * (values[hi] - values[lo]);
-}
-
-// Least-squares slope of y over x.
-double Slope(const std::vector<double>& x, const std::vector<double>& y) {
-  if (x.size() < 2) return 0.0;
-  const double mx = std::accumulate(x.begin(), x.end(), 0.0) / x.size();
-  const double my = std::accumulate(y.begin(), y.end(), 0.0) / y.size();
-  double sxy = 0.0, sxx = 0.0;
-  for (size_t i = 0; i < x.size(); ++i) {
-    sxy += (x[i] - mx) * (y[i] - my);
-    sxx += (x[i] - mx) * (x[i] - mx);
-  }
-  return sxx > 0.0 ? sxy / sxx : 0.0;
 }
 
 StatusOr<Dataset> LoadTemple(const std::string& root) {
@@ -335,6 +310,7 @@ StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& wo
     if (!outcome.ok()) return outcome.status();
     run.latency_s.push_back(outcome->latency_ms / 1000.0);
     run.cpu_s.push_back(ProcessCpuSeconds() - cpu_start);
+    run.extraction_s.push_back(loop.sfm().timings().extraction_s - before.extraction_s);
     if (verbose)
       std::printf("  shot %3zu %-24s %-10s %6.0f ms (%zu partners, %d registered, hint %s)\n", i + 1,
                   outcome->name.c_str(), ShotStateName(outcome->state), outcome->latency_ms, outcome->partners.size(),

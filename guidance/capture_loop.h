@@ -41,12 +41,15 @@ struct CaptureLoopOptions {
   // Replays: partners of a shot before its pose is known (the previous
   // shots, then the most recently registered); the rematch brings the rest.
   int max_unknown_pose_partners = 4;
-  // A shot registered by PnP is matched again with up to this many registered
-  // shots within the pair selection's azimuth window of its now known pose,
-  // nearest first, and triangulated with them (0 = off).
+  // A shot registered by PnP is matched again (guided by the two poses) with
+  // up to this many registered shots within the pair selection's azimuth
+  // window of its now known pose, nearest first, and triangulated with them
+  // (0 = off). Before the object frame exists, the angle at the centroid of
+  // the points the shot sees stands in for the azimuth difference.
   int max_rematch_partners = 4;
-  // Finish(): shots that failed are tried again against the final model
-  // (replays; a live person re-shoots instead).
+  // Finish(): shots that failed are tried again against the final model,
+  // matched with the registered shots nearest in capture order that they
+  // were not matched with yet (replays; a live person re-shoots instead).
   bool retry_failed_at_finish = false;
   // Finish(): COLMAP's bundle_adjuster over the whole model after the
   // in-process global adjustment (the reference; seconds).

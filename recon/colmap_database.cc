@@ -9,6 +9,10 @@
 
 namespace viewsphere {
 
+void SqliteCloser::operator()(sqlite3* db) const {
+  if (db) sqlite3_close(db);
+}
+
 namespace {
 
 struct ModelInfo {
@@ -157,27 +161,11 @@ StatusOr<ColmapDatabase> ColmapDatabase::Open(const std::string& path) {
   return database;
 }
 
-ColmapDatabase::~ColmapDatabase() {
-  if (db_) sqlite3_close(db_);
-}
-
-ColmapDatabase::ColmapDatabase(ColmapDatabase&& other) noexcept
-    : path_(std::move(other.path_)), db_(std::exchange(other.db_, nullptr)) {}
-
-ColmapDatabase& ColmapDatabase::operator=(ColmapDatabase&& other) noexcept {
-  if (this != &other) {
-    if (db_) sqlite3_close(db_);
-    path_ = std::move(other.path_);
-    db_ = std::exchange(other.db_, nullptr);
-  }
-  return *this;
-}
-
 StatusOr<std::vector<ColmapCamera>> ColmapDatabase::Cameras() const {
   VS_CHECK(db_);
   std::vector<ColmapCamera> cameras;
   Status status = ForEachRow(
-      db_, path_, "SELECT camera_id, model, width, height, params, prior_focal_length FROM cameras ORDER BY camera_id",
+      db_.get(), path_, "SELECT camera_id, model, width, height, params, prior_focal_length FROM cameras ORDER BY camera_id",
       "cameras", [&](sqlite3_stmt* stmt) {
         ColmapCamera camera;
         camera.camera_id = static_cast<camera_id_t>(sqlite3_column_int64(stmt, 0));
@@ -207,7 +195,7 @@ StatusOr<std::vector<ColmapCamera>> ColmapDatabase::Cameras() const {
 StatusOr<std::vector<ColmapImage>> ColmapDatabase::Images() const {
   VS_CHECK(db_);
   std::vector<ColmapImage> images;
-  Status status = ForEachRow(db_, path_, "SELECT image_id, name, camera_id FROM images ORDER BY image_id", "images",
+  Status status = ForEachRow(db_.get(), path_, "SELECT image_id, name, camera_id FROM images ORDER BY image_id", "images",
                              [&](sqlite3_stmt* stmt) {
                                ColmapImage image;
                                image.image_id = static_cast<image_id_t>(sqlite3_column_int64(stmt, 0));
@@ -224,7 +212,7 @@ StatusOr<std::vector<ColmapImage>> ColmapDatabase::Images() const {
 StatusOr<std::map<image_id_t, int>> ColmapDatabase::KeypointCounts() const {
   VS_CHECK(db_);
   std::map<image_id_t, int> counts;
-  Status status = ForEachRow(db_, path_, "SELECT image_id, rows FROM keypoints", "keypoints", [&](sqlite3_stmt* stmt) {
+  Status status = ForEachRow(db_.get(), path_, "SELECT image_id, rows FROM keypoints", "keypoints", [&](sqlite3_stmt* stmt) {
     counts[static_cast<image_id_t>(sqlite3_column_int64(stmt, 0))] = sqlite3_column_int(stmt, 1);
     return Status::Ok();
   });
@@ -241,11 +229,11 @@ StatusOr<std::vector<ColmapImagePair>> ColmapDatabase::ImagePairs() const {
     std::tie(pair.image_id1, pair.image_id2) = ColmapPairImages(pair_id);
     return pair;
   };
-  VS_RETURN_IF_ERROR(ForEachRow(db_, path_, "SELECT pair_id, rows FROM matches", "matches", [&](sqlite3_stmt* stmt) {
+  VS_RETURN_IF_ERROR(ForEachRow(db_.get(), path_, "SELECT pair_id, rows FROM matches", "matches", [&](sqlite3_stmt* stmt) {
     pair_for(stmt).num_matches = sqlite3_column_int(stmt, 1);
     return Status::Ok();
   }));
-  VS_RETURN_IF_ERROR(ForEachRow(db_, path_, "SELECT pair_id, rows, config FROM two_view_geometries",
+  VS_RETURN_IF_ERROR(ForEachRow(db_.get(), path_, "SELECT pair_id, rows, config FROM two_view_geometries",
                                 "two-view geometries", [&](sqlite3_stmt* stmt) {
                                   ColmapImagePair& pair = pair_for(stmt);
                                   pair.num_inliers = sqlite3_column_int(stmt, 1);

@@ -19,8 +19,8 @@
 
 #include "capture/intrinsics.h"
 #include "capture/status.h"
+#include "recon/sqlite_handle.h"
 
-struct sqlite3;
 
 namespace viewsphere {
 
@@ -77,9 +77,8 @@ class ColmapDatabase {
   // Opens read-only. kNotFound when the file does not exist; kCorrupt when it
   // is not an SQLite file or lacks COLMAP's tables.
   static StatusOr<ColmapDatabase> Open(const std::string& path);
-  ~ColmapDatabase();
-  ColmapDatabase(ColmapDatabase&& other) noexcept;
-  ColmapDatabase& operator=(ColmapDatabase&& other) noexcept;
+  ColmapDatabase(ColmapDatabase&& other) noexcept = default;
+  ColmapDatabase& operator=(ColmapDatabase&& other) noexcept = default;
   ColmapDatabase(const ColmapDatabase&) = delete;
   ColmapDatabase& operator=(const ColmapDatabase&) = delete;
 
@@ -97,7 +96,7 @@ class ColmapDatabase {
   ColmapDatabase(std::string path, sqlite3* db) : path_(std::move(path)), db_(db) {}
 
   std::string path_;
-  sqlite3* db_ = nullptr;
+  SqliteHandle db_;
 };
 
 }  // namespace viewsphere

@@ -224,8 +224,10 @@ class IncrementalSfm {
 
   // Places the shot: with no model yet, tries to start one from it and the
   // earlier shot it matched best with enough baseline; else registers it in
-  // the model by PnP against the 3D points its matched partners see. An
-  // outcome that is not an error is a RegisterResult; errors are Status.
+  // the model by PnP against the 3D points its matched partners see, or, with
+  // too few of those, from its verified pair with a registered shot (see
+  // pair_extension_min_inliers). An outcome that is not an error is a
+  // RegisterResult; errors are Status.
   StatusOr<RegisterResult> RegisterNext(const std::string& name);
 
   // Triangulates new points from the matches of recently registered shots

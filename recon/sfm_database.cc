@@ -88,25 +88,9 @@ StatusOr<SfmDatabase> SfmDatabase::Create(const std::string& path) {
   return database;
 }
 
-SfmDatabase::~SfmDatabase() {
-  if (db_) sqlite3_close(db_);
-}
-
-SfmDatabase::SfmDatabase(SfmDatabase&& other) noexcept
-    : path_(std::move(other.path_)), db_(std::exchange(other.db_, nullptr)) {}
-
-SfmDatabase& SfmDatabase::operator=(SfmDatabase&& other) noexcept {
-  if (this != &other) {
-    if (db_) sqlite3_close(db_);
-    path_ = std::move(other.path_);
-    db_ = std::exchange(other.db_, nullptr);
-  }
-  return *this;
-}
-
 Status SfmDatabase::Exec(const char* sql, const std::string& what) {
   char* error = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
+  if (sqlite3_exec(db_.get(), sql, nullptr, nullptr, &error) != SQLITE_OK) {
     const std::string message = error ? error : "unknown error";
     sqlite3_free(error);
     return Status(StatusCode::kIoError, "database " + path_ + ": cannot " + what + ": " + message +
@@ -117,7 +101,7 @@ Status SfmDatabase::Exec(const char* sql, const std::string& what) {
 
 Status SfmDatabase::BeginTransaction() { return Exec("BEGIN TRANSACTION", "begin a transaction"); }
 Status SfmDatabase::Commit() { return Exec("COMMIT", "commit"); }
-void SfmDatabase::Rollback() { sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
+void SfmDatabase::Rollback() { sqlite3_exec(db_.get(), "ROLLBACK", nullptr, nullptr, nullptr); }
 
 namespace {
 
@@ -139,27 +123,27 @@ Status SfmDatabase::WriteCamera(camera_id_t camera_id, const CameraIntrinsics& i
   VS_CHECK(db_);
   const int model_id = ColmapCameraModelId(intrinsics.model);
   VS_CHECK_MSG(model_id >= 0, "unknown camera model " + intrinsics.model);
-  Statement stmt(db_,
+  Statement stmt(db_.get(),
                  "INSERT OR REPLACE INTO cameras (camera_id, model, width, height, params, prior_focal_length) "
                  "VALUES (?, ?, ?, ?, ?, ?)");
-  if (!stmt.ok()) return PrepareError(db_, path_, "camera");
+  if (!stmt.ok()) return PrepareError(db_.get(), path_, "camera");
   sqlite3_bind_int64(stmt.get(), 1, camera_id);
   sqlite3_bind_int(stmt.get(), 2, model_id);
   sqlite3_bind_int(stmt.get(), 3, intrinsics.width);
   sqlite3_bind_int(stmt.get(), 4, intrinsics.height);
   stmt.BindBlob(5, intrinsics.params.data(), intrinsics.params.size() * sizeof(double));
   sqlite3_bind_int(stmt.get(), 6, prior_focal_length ? 1 : 0);
-  return StepDone(db_, stmt.get(), path_, "camera " + std::to_string(camera_id));
+  return StepDone(db_.get(), stmt.get(), path_, "camera " + std::to_string(camera_id));
 }
 
 Status SfmDatabase::WriteImage(image_id_t image_id, const std::string& name, camera_id_t camera_id) {
   VS_CHECK(db_);
-  Statement stmt(db_, "INSERT INTO images (image_id, name, camera_id) VALUES (?, ?, ?)");
-  if (!stmt.ok()) return PrepareError(db_, path_, "image");
+  Statement stmt(db_.get(), "INSERT INTO images (image_id, name, camera_id) VALUES (?, ?, ?)");
+  if (!stmt.ok()) return PrepareError(db_.get(), path_, "image");
   sqlite3_bind_int64(stmt.get(), 1, image_id);
   sqlite3_bind_text(stmt.get(), 2, name.c_str(), -1, SQLITE_TRANSIENT);
   sqlite3_bind_int64(stmt.get(), 3, camera_id);
-  return StepDone(db_, stmt.get(), path_, "image " + name);
+  return StepDone(db_.get(), stmt.get(), path_, "image " + name);
 }
 
 Status SfmDatabase::WriteFeatures(image_id_t image_id, const SiftFeatures& features) {
@@ -173,31 +157,31 @@ Status SfmDatabase::WriteFeatures(image_id_t image_id, const SiftFeatures& featu
     keypoints.insert(keypoints.end(), {kp.x, kp.y, c, -s, s, c});
   }
   {
-    Statement stmt(db_, "INSERT OR REPLACE INTO keypoints (image_id, rows, cols, data) VALUES (?, ?, 6, ?)");
-    if (!stmt.ok()) return PrepareError(db_, path_, "keypoints");
+    Statement stmt(db_.get(), "INSERT OR REPLACE INTO keypoints (image_id, rows, cols, data) VALUES (?, ?, 6, ?)");
+    if (!stmt.ok()) return PrepareError(db_.get(), path_, "keypoints");
     sqlite3_bind_int64(stmt.get(), 1, image_id);
     sqlite3_bind_int64(stmt.get(), 2, static_cast<sqlite3_int64>(n));
     stmt.BindBlob(3, keypoints.data(), keypoints.size() * sizeof(float));
-    VS_RETURN_IF_ERROR(StepDone(db_, stmt.get(), path_, "keypoints of image " + std::to_string(image_id)));
+    VS_RETURN_IF_ERROR(StepDone(db_.get(), stmt.get(), path_, "keypoints of image " + std::to_string(image_id)));
   }
-  Statement stmt(db_, "INSERT OR REPLACE INTO descriptors (image_id, rows, cols, data) VALUES (?, ?, 128, ?)");
-  if (!stmt.ok()) return PrepareError(db_, path_, "descriptors");
+  Statement stmt(db_.get(), "INSERT OR REPLACE INTO descriptors (image_id, rows, cols, data) VALUES (?, ?, 128, ?)");
+  if (!stmt.ok()) return PrepareError(db_.get(), path_, "descriptors");
   sqlite3_bind_int64(stmt.get(), 1, image_id);
   sqlite3_bind_int64(stmt.get(), 2, static_cast<sqlite3_int64>(n));
   stmt.BindBlob(3, features.descriptors.data(), n * 128);
-  return StepDone(db_, stmt.get(), path_, "descriptors of image " + std::to_string(image_id));
+  return StepDone(db_.get(), stmt.get(), path_, "descriptors of image " + std::to_string(image_id));
 }
 
 Status SfmDatabase::WriteMatches(image_id_t image_id1, image_id_t image_id2, const std::vector<FeatureMatch>& matches) {
   VS_CHECK(db_);
   VS_CHECK(image_id1 != image_id2);
   const std::vector<uint32_t> data = MatchBlob(matches, image_id1 > image_id2);
-  Statement stmt(db_, "INSERT OR REPLACE INTO matches (pair_id, rows, cols, data) VALUES (?, ?, 2, ?)");
-  if (!stmt.ok()) return PrepareError(db_, path_, "matches");
+  Statement stmt(db_.get(), "INSERT OR REPLACE INTO matches (pair_id, rows, cols, data) VALUES (?, ?, 2, ?)");
+  if (!stmt.ok()) return PrepareError(db_.get(), path_, "matches");
   sqlite3_bind_int64(stmt.get(), 1, static_cast<sqlite3_int64>(ColmapPairId(image_id1, image_id2)));
   sqlite3_bind_int64(stmt.get(), 2, static_cast<sqlite3_int64>(matches.size()));
   stmt.BindBlob(3, data.data(), data.size() * sizeof(uint32_t));
-  return StepDone(db_, stmt.get(), path_, "matches");
+  return StepDone(db_.get(), stmt.get(), path_, "matches");
 }
 
 Status SfmDatabase::WriteTwoViewGeometry(image_id_t image_id1, image_id_t image_id2,
@@ -216,10 +200,10 @@ Status SfmDatabase::WriteTwoViewGeometry(image_id_t image_id1, image_id_t image_
   const std::vector<double> f = RowMajor(F), e = RowMajor(E), h = RowMajor(H);
   const double qvec[4] = {pose.rotation.w(), pose.rotation.x(), pose.rotation.y(), pose.rotation.z()};
   const double tvec[3] = {pose.translation.x(), pose.translation.y(), pose.translation.z()};
-  Statement stmt(db_,
+  Statement stmt(db_.get(),
                  "INSERT OR REPLACE INTO two_view_geometries (pair_id, rows, cols, data, config, F, E, H, qvec, tvec) "
                  "VALUES (?, ?, 2, ?, ?, ?, ?, ?, ?, ?)");
-  if (!stmt.ok()) return PrepareError(db_, path_, "two-view geometry");
+  if (!stmt.ok()) return PrepareError(db_.get(), path_, "two-view geometry");
   sqlite3_bind_int64(stmt.get(), 1, static_cast<sqlite3_int64>(ColmapPairId(image_id1, image_id2)));
   sqlite3_bind_int64(stmt.get(), 2, static_cast<sqlite3_int64>(geometry.inliers.size()));
   stmt.BindBlob(3, data.data(), data.size() * sizeof(uint32_t));
@@ -229,7 +213,7 @@ Status SfmDatabase::WriteTwoViewGeometry(image_id_t image_id1, image_id_t image_
   stmt.BindBlob(7, h.data(), 9 * sizeof(double));
   stmt.BindBlob(8, qvec, sizeof(qvec));
   stmt.BindBlob(9, tvec, sizeof(tvec));
-  return StepDone(db_, stmt.get(), path_, "two-view geometry");
+  return StepDone(db_.get(), stmt.get(), path_, "two-view geometry");
 }
 
 Status SfmDatabase::DeleteImage(image_id_t image_id) {
@@ -245,11 +229,11 @@ Status SfmDatabase::DeleteImage(image_id_t image_id) {
       "DELETE FROM images WHERE image_id = ?1",
   };
   for (const char* sql : statements) {
-    Statement stmt(db_, sql);
-    if (!stmt.ok()) return PrepareError(db_, path_, "deletion");
+    Statement stmt(db_.get(), sql);
+    if (!stmt.ok()) return PrepareError(db_.get(), path_, "deletion");
     sqlite3_bind_int64(stmt.get(), 1, id);
     if (sqlite3_bind_parameter_count(stmt.get()) >= 2) sqlite3_bind_int64(stmt.get(), 2, max);
-    VS_RETURN_IF_ERROR(StepDone(db_, stmt.get(), path_, "deletion of image " + std::to_string(image_id)));
+    VS_RETURN_IF_ERROR(StepDone(db_.get(), stmt.get(), path_, "deletion of image " + std::to_string(image_id)));
   }
   return Status::Ok();
 }

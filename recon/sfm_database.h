@@ -17,8 +17,8 @@
 #include "capture/status.h"
 #include "recon/colmap_database.h"
 #include "recon/sfm_features.h"
+#include "recon/sqlite_handle.h"
 
-struct sqlite3;
 
 namespace viewsphere {
 
@@ -38,9 +38,8 @@ class SfmDatabase {
   // when the file exists (the engine never overwrites someone's database);
   // kIoError when it cannot be created.
   static StatusOr<SfmDatabase> Create(const std::string& path);
-  ~SfmDatabase();
-  SfmDatabase(SfmDatabase&& other) noexcept;
-  SfmDatabase& operator=(SfmDatabase&& other) noexcept;
+  SfmDatabase(SfmDatabase&& other) noexcept = default;
+  SfmDatabase& operator=(SfmDatabase&& other) noexcept = default;
   SfmDatabase(const SfmDatabase&) = delete;
   SfmDatabase& operator=(const SfmDatabase&) = delete;
 
@@ -68,7 +67,7 @@ class SfmDatabase {
   Status Exec(const char* sql, const std::string& what);
 
   std::string path_;
-  sqlite3* db_ = nullptr;
+  SqliteHandle db_;
 };
 
 }  // namespace viewsphere

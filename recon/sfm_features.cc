@@ -47,6 +47,20 @@ int Accept(const BestTwo& candidates, const SiftMatchOptions& options) {
   return candidates.best_index;
 }
 
+// The matches whose best candidates pass the tests (and, with cross check,
+// are each other's best).
+std::vector<FeatureMatch> AcceptedMatches(const std::vector<BestTwo>& best12, const std::vector<BestTwo>& best21,
+                                          const SiftMatchOptions& options) {
+  std::vector<FeatureMatch> matches;
+  for (size_t i = 0; i < best12.size(); ++i) {
+    const int j = Accept(best12[i], options);
+    if (j < 0) continue;
+    if (options.cross_check && Accept(best21[j], options) != static_cast<int>(i)) continue;
+    matches.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
+  }
+  return matches;
+}
+
 }  // namespace
 
 Status SiftOptions::Check() const {
@@ -154,10 +168,9 @@ SiftFeatures ExtractSiftFeatures(const cv::Mat& image, const SiftOptions& option
 std::vector<FeatureMatch> MatchSiftFeatures(const SiftDescriptors& descriptors1, const SiftDescriptors& descriptors2,
                                             const SiftMatchOptions& options) {
   VS_CHECK_MSG(options.Check().ok(), options.Check().message());
-  std::vector<FeatureMatch> matches;
   const int n1 = static_cast<int>(descriptors1.rows());
   const int n2 = static_cast<int>(descriptors2.rows());
-  if (n1 < 2 || n2 < 2) return matches;
+  if (n1 < 2 || n2 < 2) return {};
 
   // Products of 8-bit values summed over 128 entries stay below 2^24, so
   // float dot products are exact.
@@ -179,13 +192,7 @@ std::vector<FeatureMatch> MatchSiftFeatures(const SiftDescriptors& descriptors1,
       }
     }
   }
-  for (int i = 0; i < n1; ++i) {
-    const int j = Accept(best12[i], options);
-    if (j < 0) continue;
-    if (options.cross_check && Accept(best21[j], options) != i) continue;
-    matches.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
-  }
-  return matches;
+  return AcceptedMatches(best12, best21, options);
 }
 
 std::vector<FeatureMatch> MatchSiftFeaturesGuided(const SiftDescriptors& descriptors1,
@@ -198,8 +205,7 @@ std::vector<FeatureMatch> MatchSiftFeaturesGuided(const SiftDescriptors& descrip
   const int n1 = static_cast<int>(descriptors1.rows());
   const int n2 = static_cast<int>(descriptors2.rows());
   VS_CHECK(static_cast<int>(normalized1.size()) == n1 && static_cast<int>(normalized2.size()) == n2);
-  std::vector<FeatureMatch> matches;
-  if (n1 < 1 || n2 < 1) return matches;
+  if (n1 < 1 || n2 < 1) return {};
   // Epipolar lines in the second image, scaled so that l . (x2, 1) is the
   // distance of x2 to the line.
   std::vector<Eigen::Vector3f> lines(n1);
@@ -227,13 +233,7 @@ std::vector<FeatureMatch> MatchSiftFeaturesGuided(const SiftDescriptors& descrip
       best21[j].Offer(value, i);
     }
   }
-  for (int i = 0; i < n1; ++i) {
-    const int j = Accept(best12[i], options);
-    if (j < 0) continue;
-    if (options.cross_check && Accept(best21[j], options) != i) continue;
-    matches.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(j)});
-  }
-  return matches;
+  return AcceptedMatches(best12, best21, options);
 }
 
 }  // namespace viewsphere
