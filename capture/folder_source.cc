@@ -560,6 +560,54 @@ void ReplayChannel::Cancel() {
   queue_.Fail(Status(StatusCode::kCancelled, "replay stopped"));
 }
 
+void ReplayProducer::Start(int buffer_count, std::function<void(ReplayChannel* channel)> produce) {
+  Stop();
+  channel_ = std::make_unique<ReplayChannel>(buffer_count);
+  start_time_ = std::chrono::steady_clock::now();
+  thread_ = std::thread([channel = channel_.get(), produce = std::move(produce)] { produce(channel); });
+}
+
+Status ReplayProducer::Next(Frame* frame, std::chrono::milliseconds timeout) {
+  VS_CHECK(channel_ != nullptr);
+  Status status = channel_->Pop(frame, timeout);
+  if (status.ok()) ++delivered_;
+  return status;
+}
+
+void ReplayProducer::Stop() {
+  if (channel_) channel_->Cancel();
+  if (thread_.joinable()) thread_.join();
+  channel_.reset();
+}
+
+ConfigStatus ConfigureReplayPacing(StreamConfig* config, const ReplayPacing& pacing, const std::string& uri,
+                                   std::vector<std::string> changes, double* pace_fps, int* buffer_count,
+                                   std::string* message) {
+  if (pacing.real_time) {
+    if (config->frame_rate > 0 && config->frame_rate != pacing.timestamp_rate)
+      changes.push_back("frame rate -> " + pacing.timestamps_of + " timestamps (realtime=1)");
+    config->frame_rate = pacing.timestamp_rate;
+    *pace_fps = 0.0;
+  } else if (pacing.fps > 0) {
+    if (config->frame_rate > 0 && config->frame_rate != pacing.fps)
+      changes.push_back("frame rate -> " + std::to_string(pacing.fps) + " fps (fps= in " + pacing.fps_in + ")");
+    config->frame_rate = pacing.fps;
+    *pace_fps = pacing.fps;
+  } else {
+    *pace_fps = config->frame_rate;  // 0 = as fast as the app takes frames
+  }
+  if (config->offset_x != 0 || config->offset_y != 0) {
+    changes.push_back("ROI offset -> 0 (a replay delivers whole frames)");
+    config->offset_x = config->offset_y = 0;
+  }
+  *buffer_count = config->buffer_count;
+  if (changes.empty()) return ConfigStatus::kValid;
+  std::string joined;
+  for (const std::string& change : changes) joined += (joined.empty() ? "" : "; ") + change;
+  *message = uri + ": " + joined;
+  return ConfigStatus::kAdjusted;
+}
+
 // ---------------------------------------------------------------------------
 // FolderSource
 
@@ -591,7 +639,7 @@ SourceInfo FolderSource::Info() const {
 
 SourceStats FolderSource::Stats() const {
   SourceStats stats;
-  stats.delivered = delivered_.load();
+  stats.delivered = producer_.delivered();
   stats.errors = bad_files_.load();
   return stats;
 }
@@ -758,29 +806,17 @@ ConfigStatus FolderSource::DoConfigure(StreamConfig* config, std::string* messag
     config->pixel_format = natural;
   }
 
+  ReplayPacing pacing;
+  pacing.real_time = options_.real_time;
   if (options_.real_time) {
-    if (config->frame_rate > 0) changes.push_back("frame rate -> the manifest's timestamps (realtime=1)");
     const double span = *items_.back().timestamp_s - *items_.front().timestamp_s;
-    config->frame_rate = span > 0 ? (items_.size() - 1) / span : 0.0;
-    pace_fps_ = 0.0;
-  } else if (options_.fps > 0) {
-    if (config->frame_rate > 0 && config->frame_rate != options_.fps)
-      changes.push_back("frame rate -> " + std::to_string(options_.fps) + " fps (fps= in the folder: URI)");
-    config->frame_rate = options_.fps;
-    pace_fps_ = options_.fps;
-  } else {
-    pace_fps_ = config->frame_rate;  // 0 = as fast as the app takes frames
+    pacing.timestamp_rate = span > 0 ? (items_.size() - 1) / span : 0.0;
   }
-  if (config->offset_x != 0 || config->offset_y != 0) {
-    changes.push_back("ROI offset -> 0 (a replay delivers whole frames)");
-    config->offset_x = config->offset_y = 0;
-  }
-  buffer_count_ = config->buffer_count;
-  if (changes.empty()) return ConfigStatus::kValid;
-  std::string joined;
-  for (const std::string& change : changes) joined += (joined.empty() ? "" : "; ") + change;
-  *message = "folder:" + dir_ + ": " + joined;
-  return ConfigStatus::kAdjusted;
+  pacing.timestamps_of = "the manifest's";
+  pacing.fps = options_.fps;
+  pacing.fps_in = "the folder: URI";
+  return ConfigureReplayPacing(config, pacing, "folder:" + dir_, std::move(changes), &pace_fps_, &buffer_count_,
+                               message);
 }
 
 Status FolderSource::LoadFrame(const Item& item, ReplayChannel* channel, Frame* frame) {
@@ -825,8 +861,8 @@ Status FolderSource::LoadFrame(const Item& item, ReplayChannel* channel, Frame* 
   return Status::Ok();
 }
 
-void FolderSource::Produce() {
-  ReplayChannel* channel = channel_.get();
+void FolderSource::Produce(ReplayChannel* channel) {
+  const std::chrono::steady_clock::time_point start_time = producer_.start_time();
   const size_t count = items_.size();
   // With a manifest and loop=1, each pass continues the timeline by one mean interval.
   double first_s = 0.0, pass_s = 0.0;
@@ -853,12 +889,12 @@ void FolderSource::Produce() {
       const double t = *item.timestamp_s + static_cast<double>(pass) * pass_s;
       frame.timestamp_ns = std::llround(t * 1e9);
       if (options_.real_time)
-        due = start_time_ + std::chrono::nanoseconds(std::llround((t - first_s) * 1e9));
+        due = start_time + std::chrono::nanoseconds(std::llround((t - first_s) * 1e9));
     }
     if (pace_fps_ > 0) {
       const int64_t offset_ns = std::llround(static_cast<double>(k) / pace_fps_ * 1e9);
       if (!has_manifest_) frame.timestamp_ns = offset_ns;
-      due = start_time_ + std::chrono::nanoseconds(offset_ns);
+      due = start_time + std::chrono::nanoseconds(offset_ns);
     }
     if (!has_manifest_ && pace_fps_ <= 0)
       frame.timestamp_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -873,24 +909,18 @@ void FolderSource::Produce() {
 }
 
 Status FolderSource::DoStart() {
-  channel_ = std::make_unique<ReplayChannel>(buffer_count_);
   decoded_ = 0;
   bad_files_ = 0;
-  start_time_ = std::chrono::steady_clock::now();
-  producer_ = std::thread(&FolderSource::Produce, this);
+  producer_.Start(buffer_count_, [this](ReplayChannel* channel) { Produce(channel); });
   return Status::Ok();
 }
 
 Status FolderSource::DoNext(Frame* frame, std::chrono::milliseconds timeout) {
-  Status status = channel_->Pop(frame, timeout);
-  if (status.ok()) ++delivered_;
-  return status;
+  return producer_.Next(frame, timeout);
 }
 
 Status FolderSource::DoStop() {
-  if (channel_) channel_->Cancel();
-  if (producer_.joinable()) producer_.join();
-  channel_.reset();
+  producer_.Stop();
   return Status::Ok();
 }
 

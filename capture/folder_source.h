@@ -37,6 +37,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -140,6 +141,50 @@ class ReplayChannel {
   size_t capacity_;
 };
 
+// A replay's producer thread and its channel, shared by the folder: and
+// video: replays: Start runs `produce` on its own thread, Next hands its
+// frames to the app thread, Stop cancels the channel and joins the thread.
+class ReplayProducer {
+ public:
+  ReplayProducer() = default;
+  ~ReplayProducer() { Stop(); }
+  ReplayProducer(const ReplayProducer&) = delete;
+  ReplayProducer& operator=(const ReplayProducer&) = delete;
+
+  // A fresh channel of `buffer_count` pooled buffers and the thread.
+  void Start(int buffer_count, std::function<void(ReplayChannel* channel)> produce);
+  // The next frame or per-file error (counted in delivered() when a frame).
+  Status Next(Frame* frame, std::chrono::milliseconds timeout);
+  // No-op when not started.
+  void Stop();
+  // When Start was called: pacing deadlines count from here.
+  std::chrono::steady_clock::time_point start_time() const { return start_time_; }
+  uint64_t delivered() const { return delivered_.load(); }
+
+ private:
+  std::unique_ptr<ReplayChannel> channel_;
+  std::thread thread_;
+  std::chrono::steady_clock::time_point start_time_;
+  std::atomic<uint64_t> delivered_{0};
+};
+
+// How a replay is paced, for ConfigureReplayPacing.
+struct ReplayPacing {
+  bool real_time = false;       // realtime=1: by the frames' own timestamps ...
+  double timestamp_rate = 0.0;  // ... whose mean rate Configure reports
+  std::string timestamps_of;    // "the manifest's", "the video's"
+  double fps = 0.0;             // fps= (0 = as fast as the app takes frames, or the config's rate)
+  std::string fps_in;           // "the folder: URI", "the video: URI"
+};
+
+// The part of Configure both replays share: the frame rate by `pacing`, whole
+// frames (no ROI), the buffer count. Appends what it adjusted to `changes`;
+// returns kAdjusted with "`uri`: change; change" in `message` when anything
+// was, else kValid. *pace_fps is the fixed rate the producer keeps (0 = none).
+ConfigStatus ConfigureReplayPacing(StreamConfig* config, const ReplayPacing& pacing, const std::string& uri,
+                                   std::vector<std::string> changes, double* pace_fps, int* buffer_count,
+                                   std::string* message);
+
 class FolderSource final : public FrameSource {
  public:
   FolderSource(std::string dir, FolderSourceOptions options);
@@ -172,7 +217,7 @@ class FolderSource final : public FrameSource {
   Status LoadManifest(const std::string& manifest_path);
   // Reads, checks and decodes `item` into a pooled buffer of `channel`.
   Status LoadFrame(const Item& item, ReplayChannel* channel, Frame* frame);
-  void Produce();
+  void Produce(ReplayChannel* channel);
 
   const std::string dir_;
   const FolderSourceOptions options_;
@@ -187,11 +232,8 @@ class FolderSource final : public FrameSource {
   double pace_fps_ = 0.0;  // effective fixed rate after Configure
   int buffer_count_ = 4;
 
-  std::unique_ptr<ReplayChannel> channel_;
-  std::thread producer_;
-  std::chrono::steady_clock::time_point start_time_;
+  ReplayProducer producer_;
   std::atomic<uint64_t> decoded_{0};
-  std::atomic<uint64_t> delivered_{0};
   std::atomic<uint64_t> bad_files_{0};
 };
 

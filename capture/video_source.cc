@@ -70,7 +70,7 @@ SourceInfo VideoSource::Info() const {
 
 SourceStats VideoSource::Stats() const {
   SourceStats stats;
-  stats.delivered = delivered_.load();
+  stats.delivered = producer_.delivered();
   stats.errors = errors_.load();
   return stats;
 }
@@ -153,33 +153,18 @@ ConfigStatus VideoSource::DoConfigure(StreamConfig* config, std::string* message
     changes.push_back(std::string("pixel format ") + PixelFormatName(config->pixel_format) +
                       " -> BGR8 (a video replay delivers BGR8)");
   config->pixel_format = PixelFormat::kBGR8;
-  if (options_.real_time) {
-    if (config->frame_rate > 0 && config->frame_rate != file_fps_)
-      changes.push_back("frame rate -> the video's timestamps (realtime=1)");
-    config->frame_rate = file_fps_;
-    pace_fps_ = 0.0;
-  } else if (options_.fps > 0) {
-    if (config->frame_rate > 0 && config->frame_rate != options_.fps)
-      changes.push_back("frame rate -> " + std::to_string(options_.fps) + " fps (fps= in the video: URI)");
-    config->frame_rate = options_.fps;
-    pace_fps_ = options_.fps;
-  } else {
-    pace_fps_ = config->frame_rate;  // 0 = as fast as the app takes frames
-  }
-  if (config->offset_x != 0 || config->offset_y != 0) {
-    changes.push_back("ROI offset -> 0 (a replay delivers whole frames)");
-    config->offset_x = config->offset_y = 0;
-  }
-  buffer_count_ = config->buffer_count;
-  if (changes.empty()) return ConfigStatus::kValid;
-  std::string joined;
-  for (const std::string& change : changes) joined += (joined.empty() ? "" : "; ") + change;
-  *message = "video:" + path_ + ": " + joined;
-  return ConfigStatus::kAdjusted;
+  ReplayPacing pacing;
+  pacing.real_time = options_.real_time;
+  pacing.timestamp_rate = file_fps_;
+  pacing.timestamps_of = "the video's";
+  pacing.fps = options_.fps;
+  pacing.fps_in = "the video: URI";
+  return ConfigureReplayPacing(config, pacing, "video:" + path_, std::move(changes), &pace_fps_, &buffer_count_,
+                               message);
 }
 
-void VideoSource::Produce() {
-  ReplayChannel* channel = channel_.get();
+void VideoSource::Produce(ReplayChannel* channel) {
+  const std::chrono::steady_clock::time_point start_time = producer_.start_time();
   const double frame_interval_s = file_fps_ > 0 ? 1.0 / file_fps_ : 1.0 / 30.0;
   double pass_offset_s = 0.0;   // timeline offset of the current loop pass
   double last_s = -1.0;         // timestamp of the previous frame
@@ -238,9 +223,9 @@ void VideoSource::Produce() {
     frame.source_name = fs::path(path_).filename().string();
     if (!codec_.empty()) frame.metadata["codec"] = codec_;
     std::optional<std::chrono::steady_clock::time_point> due;
-    if (options_.real_time) due = start_time_ + std::chrono::nanoseconds(std::llround((t - first_s) * 1e9));
+    if (options_.real_time) due = start_time + std::chrono::nanoseconds(std::llround((t - first_s) * 1e9));
     if (pace_fps_ > 0)
-      due = start_time_ + std::chrono::nanoseconds(std::llround(static_cast<double>(k) / pace_fps_ * 1e9));
+      due = start_time + std::chrono::nanoseconds(std::llround(static_cast<double>(k) / pace_fps_ * 1e9));
     if (due && !channel->WaitUntil(*due)) return;
     if (!channel->Push(std::move(frame))) return;
     ++k;
@@ -254,22 +239,16 @@ Status VideoSource::DoStart() {
   // Reopen so that every Start replays from the first frame.
   capture_.release();
   VS_RETURN_IF_ERROR(OpenCapture(&capture_));
-  channel_ = std::make_unique<ReplayChannel>(buffer_count_);
-  start_time_ = std::chrono::steady_clock::now();
-  producer_ = std::thread(&VideoSource::Produce, this);
+  producer_.Start(buffer_count_, [this](ReplayChannel* channel) { Produce(channel); });
   return Status::Ok();
 }
 
 Status VideoSource::DoNext(Frame* frame, std::chrono::milliseconds timeout) {
-  Status status = channel_->Pop(frame, timeout);
-  if (status.ok()) ++delivered_;
-  return status;
+  return producer_.Next(frame, timeout);
 }
 
 Status VideoSource::DoStop() {
-  if (channel_) channel_->Cancel();
-  if (producer_.joinable()) producer_.join();
-  channel_.reset();
+  producer_.Stop();
   capture_.release();
   return Status::Ok();
 }

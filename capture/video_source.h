@@ -66,7 +66,7 @@ class VideoSource final : public FrameSource {
 
  private:
   Status OpenCapture(cv::VideoCapture* capture) const;
-  void Produce();
+  void Produce(ReplayChannel* channel);
 
   const std::string path_;
   const VideoSourceOptions options_;
@@ -79,10 +79,7 @@ class VideoSource final : public FrameSource {
   int buffer_count_ = 4;
 
   cv::VideoCapture capture_;  // used by the producer thread only while streaming
-  std::unique_ptr<ReplayChannel> channel_;
-  std::thread producer_;
-  std::chrono::steady_clock::time_point start_time_;
-  std::atomic<uint64_t> delivered_{0};
+  ReplayProducer producer_;
   std::atomic<uint64_t> errors_{0};
 };
 

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <sstream>
 
@@ -66,15 +67,23 @@ Status Corrupt(const std::string& message) {
   return Status(StatusCode::kCorrupt, message + "; re-export the model with `colmap model_converter`");
 }
 
+// A reader of the binary file at `path` positioned after its record count,
+// which is checked against what the file can hold (`min_record_bytes` each).
+StatusOr<BinaryReader> OpenRecords(const std::string& path, size_t min_record_bytes, uint64_t* count) {
+  StatusOr<std::vector<char>> data = ReadFile(path);
+  if (!data.ok()) return data.status();
+  BinaryReader r(path, std::move(*data));
+  if (!r.Read(count) || !r.CheckCount(*count, min_record_bytes)) return Corrupt(r.error());
+  return r;
+}
+
 StatusOr<SparseModel> ReadBinary(const std::string& dir) {
   SparseModel model;
   {
-    const std::string path = dir + "/cameras.bin";
-    StatusOr<std::vector<char>> data = ReadFile(path);
-    if (!data.ok()) return data.status();
-    BinaryReader r(path, std::move(*data));
     uint64_t n = 0;
-    if (!r.Read(&n) || !r.CheckCount(n, 24)) return Corrupt(r.error());
+    StatusOr<BinaryReader> records = OpenRecords(dir + "/cameras.bin", 24, &n);
+    if (!records.ok()) return records.status();
+    BinaryReader& r = *records;
     for (uint64_t i = 0; i < n; ++i) {
       ModelCamera cam;
       int32_t model_id = 0;
@@ -97,12 +106,10 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
     }
   }
   {
-    const std::string path = dir + "/images.bin";
-    StatusOr<std::vector<char>> data = ReadFile(path);
-    if (!data.ok()) return data.status();
-    BinaryReader r(path, std::move(*data));
     uint64_t n = 0;
-    if (!r.Read(&n) || !r.CheckCount(n, 64)) return Corrupt(r.error());
+    StatusOr<BinaryReader> records = OpenRecords(dir + "/images.bin", 64, &n);
+    if (!records.ok()) return records.status();
+    BinaryReader& r = *records;
     for (uint64_t i = 0; i < n; ++i) {
       ModelImage image;
       double q[4], t[3];
@@ -124,12 +131,10 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
     }
   }
   {
-    const std::string path = dir + "/points3D.bin";
-    StatusOr<std::vector<char>> data = ReadFile(path);
-    if (!data.ok()) return data.status();
-    BinaryReader r(path, std::move(*data));
     uint64_t n = 0;
-    if (!r.Read(&n) || !r.CheckCount(n, 43)) return Corrupt(r.error());
+    StatusOr<BinaryReader> records = OpenRecords(dir + "/points3D.bin", 43, &n);
+    if (!records.ok()) return records.status();
+    BinaryReader& r = *records;
     for (uint64_t i = 0; i < n; ++i) {
       ModelPoint3D p;
       uint64_t track_length = 0;
@@ -157,89 +162,85 @@ bool NextDataLine(std::istream& in, std::string* line, int* line_number) {
   return false;
 }
 
+// Calls `parse` with the fields of each data line of the text model file at
+// `path`, the file itself (for a record that spans two lines) and the line
+// number; the first non-OK Status it returns ends the read.
+Status ForEachDataLine(const std::string& path,
+                       const std::function<Status(std::istringstream& fields, std::istream& in, int& line)>& parse) {
+  std::ifstream in(path);
+  if (!in) return Status(StatusCode::kNotFound, "cannot open " + path);
+  std::string line;
+  int n = 0;
+  while (NextDataLine(in, &line, &n)) {
+    std::istringstream fields(line);
+    VS_RETURN_IF_ERROR(parse(fields, in, n));
+  }
+  return Status::Ok();
+}
+
 StatusOr<SparseModel> ReadText(const std::string& dir) {
   SparseModel model;
-  auto open = [](const std::string& path, std::ifstream* in) -> Status {
-    in->open(path);
-    if (!*in) return Status(StatusCode::kNotFound, "cannot open " + path);
-    return Status::Ok();
-  };
   auto bad = [](const std::string& path, int line) {
     return Corrupt(path + ": cannot parse line " + std::to_string(line));
   };
-  {
-    const std::string path = dir + "/cameras.txt";
-    std::ifstream in;
-    VS_RETURN_IF_ERROR(open(path, &in));
-    std::string line;
-    int n = 0;
-    while (NextDataLine(in, &line, &n)) {
-      std::istringstream s(line);
-      ModelCamera cam;
-      if (!(s >> cam.camera_id >> cam.intrinsics.model >> cam.intrinsics.width >> cam.intrinsics.height))
-        return bad(path, n);
-      int id = ColmapCameraModelId(cam.intrinsics.model);
-      if (id < 0) return Corrupt(path + ": unknown camera model '" + cam.intrinsics.model + "' on line " + std::to_string(n));
-      cam.intrinsics.params.resize(ColmapCameraModelNumParams(id));
-      for (double& p : cam.intrinsics.params)
-        if (!(s >> p)) return bad(path, n);
-      cam.intrinsics.source = "colmap";
-      model.cameras[cam.camera_id] = std::move(cam);
+  const std::string cameras_path = dir + "/cameras.txt";
+  VS_RETURN_IF_ERROR(ForEachDataLine(cameras_path, [&](std::istringstream& s, std::istream&, int& n) -> Status {
+    ModelCamera cam;
+    if (!(s >> cam.camera_id >> cam.intrinsics.model >> cam.intrinsics.width >> cam.intrinsics.height))
+      return bad(cameras_path, n);
+    const int id = ColmapCameraModelId(cam.intrinsics.model);
+    if (id < 0)
+      return Corrupt(cameras_path + ": unknown camera model '" + cam.intrinsics.model + "' on line " +
+                     std::to_string(n));
+    cam.intrinsics.params.resize(ColmapCameraModelNumParams(id));
+    for (double& p : cam.intrinsics.params)
+      if (!(s >> p)) return bad(cameras_path, n);
+    cam.intrinsics.source = "colmap";
+    model.cameras[cam.camera_id] = std::move(cam);
+    return Status::Ok();
+  }));
+  const std::string images_path = dir + "/images.txt";
+  VS_RETURN_IF_ERROR(ForEachDataLine(images_path, [&](std::istringstream& s, std::istream& in, int& n) -> Status {
+    ModelImage image;
+    double qw, qx, qy, qz, tx, ty, tz;
+    if (!(s >> image.image_id >> qw >> qx >> qy >> qz >> tx >> ty >> tz >> image.camera_id))
+      return bad(images_path, n);
+    std::getline(s >> std::ws, image.name);
+    while (!image.name.empty() && (image.name.back() == '\r' || image.name.back() == ' ')) image.name.pop_back();
+    if (image.name.empty()) return bad(images_path, n);
+    image.cam_from_world = Rigid3d(Eigen::Quaterniond(qw, qx, qy, qz), Eigen::Vector3d(tx, ty, tz));
+    // The points line follows directly and may be empty, so read it raw.
+    std::string points_line;
+    if (!std::getline(in, points_line)) return bad(images_path, n + 1);
+    ++n;
+    std::istringstream p(points_line);
+    double x, y;
+    long long id;
+    while (p >> x >> y >> id) {
+      ModelPoint2D point;
+      point.xy = Eigen::Vector2d(x, y);
+      point.point3D_id = id < 0 ? kInvalidPoint3DId : static_cast<point3D_id_t>(id);
+      image.points2D.push_back(point);
     }
-  }
-  {
-    const std::string path = dir + "/images.txt";
-    std::ifstream in;
-    VS_RETURN_IF_ERROR(open(path, &in));
-    std::string line;
-    int n = 0;
-    while (NextDataLine(in, &line, &n)) {
-      std::istringstream s(line);
-      ModelImage image;
-      double qw, qx, qy, qz, tx, ty, tz;
-      if (!(s >> image.image_id >> qw >> qx >> qy >> qz >> tx >> ty >> tz >> image.camera_id)) return bad(path, n);
-      std::getline(s >> std::ws, image.name);
-      while (!image.name.empty() && (image.name.back() == '\r' || image.name.back() == ' ')) image.name.pop_back();
-      if (image.name.empty()) return bad(path, n);
-      image.cam_from_world = Rigid3d(Eigen::Quaterniond(qw, qx, qy, qz), Eigen::Vector3d(tx, ty, tz));
-      // The points line follows directly and may be empty, so read it raw.
-      std::string points_line;
-      if (!std::getline(in, points_line)) return bad(path, n + 1);
-      ++n;
-      std::istringstream p(points_line);
-      double x, y;
-      long long id;
-      while (p >> x >> y >> id) {
-        ModelPoint2D point;
-        point.xy = Eigen::Vector2d(x, y);
-        point.point3D_id = id < 0 ? kInvalidPoint3DId : static_cast<point3D_id_t>(id);
-        image.points2D.push_back(point);
-      }
-      if (!p.eof()) return bad(path, n);
-      model.images[image.image_id] = std::move(image);
-    }
-  }
-  {
-    const std::string path = dir + "/points3D.txt";
-    std::ifstream in;
-    VS_RETURN_IF_ERROR(open(path, &in));
-    std::string line;
-    int n = 0;
-    while (NextDataLine(in, &line, &n)) {
-      std::istringstream s(line);
-      ModelPoint3D point;
-      int r, g, b;
-      if (!(s >> point.point3D_id >> point.xyz.x() >> point.xyz.y() >> point.xyz.z() >> r >> g >> b >> point.error))
-        return bad(path, n);
-      point.rgb[0] = static_cast<uint8_t>(r);
-      point.rgb[1] = static_cast<uint8_t>(g);
-      point.rgb[2] = static_cast<uint8_t>(b);
-      TrackElement e;
-      while (s >> e.image_id >> e.point2D_idx) point.track.push_back(e);
-      if (!s.eof()) return bad(path, n);
-      model.points3D[point.point3D_id] = std::move(point);
-    }
-  }
+    if (!p.eof()) return bad(images_path, n);
+    model.images[image.image_id] = std::move(image);
+    return Status::Ok();
+  }));
+  const std::string points_path = dir + "/points3D.txt";
+  VS_RETURN_IF_ERROR(ForEachDataLine(points_path, [&](std::istringstream& s, std::istream&, int& n) -> Status {
+    ModelPoint3D point;
+    int r, g, b;
+    if (!(s >> point.point3D_id >> point.xyz.x() >> point.xyz.y() >> point.xyz.z() >> r >> g >> b >> point.error))
+      return bad(points_path, n);
+    point.rgb[0] = static_cast<uint8_t>(r);
+    point.rgb[1] = static_cast<uint8_t>(g);
+    point.rgb[2] = static_cast<uint8_t>(b);
+    TrackElement e;
+    while (s >> e.image_id >> e.point2D_idx) point.track.push_back(e);
+    if (!s.eof()) return bad(points_path, n);
+    model.points3D[point.point3D_id] = std::move(point);
+    return Status::Ok();
+  }));
   return model;
 }
 
