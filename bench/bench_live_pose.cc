@@ -21,9 +21,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +35,7 @@
 #include "fixtures/synthetic_world.h"
 #include "recon/incremental_sfm.h"
 #include "recon/live_localizer.h"
+#include "recon/sfm_eval.h"
 
 namespace fs = std::filesystem;
 using namespace viewsphere;
@@ -56,6 +59,7 @@ struct Candidate {
   std::string label;
   cv::Mat frame;
   std::string shot_path;
+  std::optional<Rigid3d> true_pose;  // cam_from_world in the truth's frame (synthetic only)
 };
 
 // A model built by the engine: every shot matched with the previous 3 and
@@ -88,11 +92,15 @@ Status BuildModel(IncrementalSfm* sfm, const std::vector<std::string>& paths, bo
 
 // The truth: does the engine register the full-resolution shot? The model is
 // left as it was (the shot is removed again).
-StatusOr<RegisterResult> TryRegister(IncrementalSfm* sfm, const std::string& path) {
+// Tries the shot against the model and takes it out again; `pose` gets its
+// pose when it registered.
+StatusOr<RegisterResult> TryRegister(IncrementalSfm* sfm, const std::string& path, std::optional<Rigid3d>* pose) {
   StatusOr<ImageAddResult> add = sfm->AddImage(path);
   if (!add.ok()) return add.status();
   Status match = sfm->Match(add->name, sfm->RegisteredImages());
   StatusOr<RegisterResult> result = match.ok() ? sfm->RegisterNext(add->name) : StatusOr<RegisterResult>(match);
+  pose->reset();
+  if (const ModelImage* image = sfm->model().FindImageByName(add->name)) *pose = image->cam_from_world;
   Status removed = sfm->Remove(add->name);
   if (!result.ok()) return result;
   if (!removed.ok()) return removed;
@@ -202,7 +210,24 @@ void PrintResults(const std::string& label, const std::vector<Config>& configs, 
   std::printf("  (* the engine's min_inliers_to_register and min_inlier_ratio)\n");
 }
 
-Status Evaluate(const std::string& label, IncrementalSfm* sfm, const std::vector<Candidate>& candidates, bool verbose) {
+// Whether the engine's registrations are right, not only made: each registered
+// candidate's pose against the truth, after the similarity that aligns the
+// model's own shots with theirs. Wrong: > 2 degrees or > 5 % of the distance
+// to the object centre off.
+struct PoseCheck {
+  int registered = 0, by_pair_extension = 0, wrong = 0;
+  double max_rotation_deg = 0.0, max_position_ratio = 0.0;
+};
+
+Status Evaluate(const std::string& label, IncrementalSfm* sfm, const std::vector<Candidate>& candidates, bool verbose,
+                const std::map<std::string, Rigid3d>& model_truth = {}, const Eigen::Vector3d& object_center = {}) {
+  std::optional<Similarity3d> to_truth;
+  if (!model_truth.empty()) {
+    StatusOr<PoseErrors> model_errors = ComparePoses(ModelPoses(sfm->model()), model_truth);
+    if (!model_errors.ok()) return model_errors.status();
+    to_truth = model_errors->alignment;
+  }
+  PoseCheck check;
   const std::vector<Config> configs = Configs();
   std::vector<std::unique_ptr<LiveLocalizer>> lives;
   std::vector<int> points;
@@ -236,14 +261,38 @@ Status Evaluate(const std::string& label, IncrementalSfm* sfm, const std::vector
       (void)ExtractSiftFeatures(image, options.sift);
       o.sift_cpu_s.push_back(ThreadCpuSeconds() - cpu0);
     }
-    StatusOr<RegisterResult> truth = TryRegister(sfm, c.shot_path);
+    std::optional<Rigid3d> engine_pose;
+    StatusOr<RegisterResult> truth = TryRegister(sfm, c.shot_path, &engine_pose);
     if (!truth.ok()) return truth.status();
     o.truth = truth->outcome == RegisterOutcome::kRegistered;
+    if (o.truth && to_truth && c.true_pose && engine_pose) {
+      const Eigen::Matrix3d rotation =
+          engine_pose->rotation.toRotationMatrix() * to_truth->rotation.transpose();
+      const double cos = 0.5 * ((rotation * c.true_pose->rotation.toRotationMatrix().transpose()).trace() - 1.0);
+      const double rotation_deg = std::acos(std::clamp(cos, -1.0, 1.0)) / kDeg;
+      const Eigen::Vector3d true_center = CameraCenter(*c.true_pose);
+      const double position_ratio = (to_truth->Apply(CameraCenter(*engine_pose)) - true_center).norm() /
+                                    (true_center - object_center).norm();
+      ++check.registered;
+      if (truth->message.find("two-view geometry") != std::string::npos) ++check.by_pair_extension;
+      if (rotation_deg > 2.0 || position_ratio > 0.05) {
+        ++check.wrong;
+        std::fprintf(stderr, "  %-26s registered %.2f deg and %.1f %% of the distance off: %s\n", c.label.c_str(),
+                     rotation_deg, 100.0 * position_ratio, truth->message.c_str());
+      }
+      check.max_rotation_deg = std::max(check.max_rotation_deg, rotation_deg);
+      check.max_position_ratio = std::max(check.max_position_ratio, position_ratio);
+    }
     std::fprintf(stderr, "  %-26s live %-3s (%3d inliers)  engine %s\n", c.label.c_str(),
                  o.pose[0].would_register ? "yes" : "no", o.pose[0].num_inliers, RegisterOutcomeName(truth->outcome));
     outcomes.push_back(std::move(o));
   }
   PrintResults(label, configs, outcomes, points, sfm->options().min_inliers_to_register, verbose);
+  if (to_truth)
+    std::printf("\n  engine registrations against the truth: %d registered (%d by pair extension), %d wrong (> 2 deg or "
+                "> 5 %% of the distance); worst %.2f deg, %.1f %% of the distance\n",
+                check.registered, check.by_pair_extension, check.wrong, check.max_rotation_deg,
+                100.0 * check.max_position_ratio);
   std::fflush(stdout);
   return Status::Ok();
 }
@@ -285,10 +334,13 @@ Status RunSynthetic(const std::string& workdir, bool verbose) {
   };
   fs::create_directories(workdir + "/synthetic");
   std::vector<std::string> shots;
+  std::map<std::string, Rigid3d> model_truth;  // by image name (the file name)
   for (int az = 0; az <= 150; az += 30) {
-    StatusOr<std::string> path = render(pose_at(az, 20, 1.0), "shot_az" + std::to_string(az), nullptr);
+    const Rigid3d pose = pose_at(az, 20, 1.0);
+    StatusOr<std::string> path = render(pose, "shot_az" + std::to_string(az), nullptr);
     if (!path.ok()) return path.status();
     shots.push_back(*path);
+    model_truth[fs::path(*path).filename().string()] = pose;
   }
   IncrementalSfmOptions sfm_options;
   sfm_options.workspace_dir = workdir + "/synthetic/workspace";
@@ -303,6 +355,7 @@ Status RunSynthetic(const std::string& workdir, bool verbose) {
     StatusOr<std::string> path = render(pose, "cand_" + std::to_string(candidates.size()), &c.frame);
     if (!path.ok()) return path.status();
     c.shot_path = *path;
+    c.true_pose = pose;
     candidates.push_back(std::move(c));
     return Status::Ok();
   };
@@ -321,7 +374,7 @@ Status RunSynthetic(const std::string& workdir, bool verbose) {
     const Eigen::Vector3d away = eye + (eye - center).cwiseProduct(Eigen::Vector3d(1, 1, 0));
     VS_RETURN_IF_ERROR(add("az " + std::to_string(az) + " looking away", LookAt(eye, away, Eigen::Vector3d::UnitZ())));
   }
-  return Evaluate("synthetic", &sfm, candidates, verbose);
+  return Evaluate("synthetic", &sfm, candidates, verbose, model_truth, center);
 }
 
 // snowmiku_plush: a model from the first `model_shots` of the walk (quarter

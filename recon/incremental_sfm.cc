@@ -120,8 +120,10 @@ Status IncrementalSfmOptions::Check() const {
   if (max_reprojection_error_px <= 0.0)
     return Status(StatusCode::kInvalidArgument, "max_reprojection_error_px must be > 0");
   if (local_ba_num_images < 0) return Status(StatusCode::kInvalidArgument, "local_ba_num_images must be >= 0");
-  if (pair_extension_min_inliers < 0 || pair_extension_min_points < 1)
-    return Status(StatusCode::kInvalidArgument, "pair_extension_min_inliers must be >= 0, pair_extension_min_points >= 1");
+  if (pair_extension_min_inliers < 0 || pair_extension_min_points < 1 || !(pair_extension_max_rotation_deg > 0.0))
+    return Status(StatusCode::kInvalidArgument,
+                  "pair_extension_min_inliers must be >= 0, pair_extension_min_points >= 1, "
+                  "pair_extension_max_rotation_deg > 0");
   if (!(guided_max_epipolar_error_px > 0.0))
     return Status(StatusCode::kInvalidArgument, "guided_max_epipolar_error_px must be > 0");
   return Status::Ok();
@@ -858,6 +860,8 @@ std::optional<Rigid3d> IncrementalSfm::PoseFromPair(
     const Pair& pair = *FindPair(shot.image_id, partner_id);
     const Rigid3d shot_from_partner =
         pair.image_id1 == partner_id ? pair.geometry.cam2_from_cam1 : pair.geometry.cam2_from_cam1.Inverse();
+    if (Eigen::AngleAxisd(shot_from_partner.rotation).angle() * kRadToDeg > options_.pair_extension_max_rotation_deg)
+      continue;
     const Rigid3d& partner_from_world = model_.images.at(partner_id).cam_from_world;
     // shot_from_world(X) = a(X) + s * t with a(X) = R (partner_from_world X)
     // and t the unit baseline: each correspondence's projection is linear in s.
@@ -891,7 +895,9 @@ std::optional<Rigid3d> IncrementalSfm::PoseFromPair(
         best_scale = s;
       }
     }
-    if (static_cast<int>(best.size()) < options_.pair_extension_min_points) continue;
+    std::set<uint32_t> agreeing_features;  // a feature may have several candidate points
+    for (int i : best) agreeing_features.insert(correspondences[i].first);
+    if (static_cast<int>(agreeing_features.size()) < options_.pair_extension_min_points) continue;
     // Refine the length on the agreeing correspondences.
     double numerator = 0.0, denominator = 0.0;
     for (int i : best) {

@@ -94,8 +94,12 @@ struct IncrementalSfmOptions {
   // The pair needs at least this many inliers (0 = off) ...
   int pair_extension_min_inliers = 50;
   // ... and at least this many 2D-3D correspondences must agree on the
-  // length (one number, so a handful fixes it).
+  // length (one number, so a handful fixes it) ...
   int pair_extension_min_points = 4;
+  // ... and the pair's relative rotation is at most this (degrees): across
+  // wider angles few, mostly background matches carry the essential matrix,
+  // and the pose came out 2-5 degrees off (bench_live_pose's truth check).
+  double pair_extension_max_rotation_deg = 45.0;
 
   // Triangulation and filtering: smallest angle of a new point, degrees ...
   double min_tri_angle_deg = 1.5;

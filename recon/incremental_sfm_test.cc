@@ -205,18 +205,22 @@ TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
 // impossible (a correspondence minimum no shot reaches), templeSR0010, 0009
 // and 0008 each join from their verified pair with a registered neighbour
 // ~24 degrees away, only the baseline length taken from the model's points;
-// the poses agree with the ground truth. Switched off, the same shots fail.
+// the poses agree with the ground truth. Switched off, or with pairs limited
+// to 1 degree of relative rotation, the same shots fail.
 TEST(IncrementalSfmPairExtensionTest, PlacesShotsFromTheirPairWhenPnPCannot) {
   StatusOr<std::map<std::string, MiddleburyCamera>> truth = ReadMiddleburyCameras(kTempleDir + "/templeSR_par.txt");
   ASSERT_TRUE(truth.ok()) << truth.status().ToString();
   std::map<std::string, Rigid3d> reference;
   for (const auto& [name, camera] : *truth) reference[name] = camera.cam_from_world;
-  for (const bool extension : {true, false}) {
-    SCOPED_TRACE(extension ? "pair extension on" : "pair extension off");
+  enum class Mode { kOn, kOff, kNarrow };
+  for (const Mode mode : {Mode::kOn, Mode::kOff, Mode::kNarrow}) {
+    const bool extension = mode == Mode::kOn;
+    SCOPED_TRACE(mode == Mode::kOn ? "pair extension on" : mode == Mode::kOff ? "off" : "at most 1 degree");
     const std::string dir = MakeTempDir("pair_extension");
     IncrementalSfmOptions options = TempleOptions(dir + "/work");
     options.min_correspondences = 1000000;
-    if (!extension) options.pair_extension_min_inliers = 0;
+    if (mode == Mode::kOff) options.pair_extension_min_inliers = 0;
+    if (mode == Mode::kNarrow) options.pair_extension_max_rotation_deg = 1.0;
     IncrementalSfm sfm(options);
     ASSERT_TRUE(sfm.Begin().ok());
     std::vector<std::string> names;
@@ -226,7 +230,9 @@ TEST(IncrementalSfmPairExtensionTest, PlacesShotsFromTheirPairWhenPnPCannot) {
       StatusOr<RegisterResult> result = FeedShot(&sfm, added->name, names);
       ASSERT_TRUE(result.ok()) << result.status().ToString();
       names.push_back(added->name);
-      if (index == 2) ASSERT_EQ(result->outcome, RegisterOutcome::kInitialized) << result->message;
+      if (index == 2) {
+        ASSERT_EQ(result->outcome, RegisterOutcome::kInitialized) << result->message;
+      }
       if (index == 1 || index == 2) continue;
       if (extension) {
         EXPECT_EQ(result->outcome, RegisterOutcome::kRegistered) << result->message;

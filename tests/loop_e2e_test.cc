@@ -172,8 +172,11 @@ TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersMoreThanColmapsThirteen) {
   // COLMAP's exhaustive pipeline registers 13: templeSR0003, 0004 and 0014 see
   // too few model points for PnP and join from their two-view geometry.
   EXPECT_EQ(out.summary["registered"].get<int>(), 16) << Describe(r);
-  for (const auto& shot : out.shots)
-    if (shot["status"] == "failed") EXPECT_TRUE(shot["reason"].is_string()) << shot.dump();
+  for (const auto& shot : out.shots) {
+    if (shot["status"] == "failed") {
+      EXPECT_TRUE(shot["reason"].is_string()) << shot.dump();
+    }
+  }
   // In file order (not ring order) most shots first fail as too far; templeSR0009 matches its neighbours well
   // but sees too few of the model's points: lack of geometry, step back. The final retry registers them.
   const nlohmann::json& sparse = out.shots[8];
@@ -232,7 +235,9 @@ TEST_P(FakeColmapTest, FinalAdjustmentFailureKeepsTheModelAndTheSession) {
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   EXPECT_NE(r.err.find("colmap"), std::string::npos) << Describe(r);
   EXPECT_NE(r.err.find("saved in"), std::string::npos) << Describe(r);
-  if (GetParam() == "hang") EXPECT_LT(seconds, 100.0) << "the hanging colmap was not stopped";
+  if (GetParam() == "hang") {
+    EXPECT_LT(seconds, 100.0) << "the hanging colmap was not stopped";
+  }
   auto model = ReadSparseModel(tmp.Sub("s/model"));
   ASSERT_TRUE(model.ok()) << model.status().ToString();
   EXPECT_GE(model->images.size(), 5u);
