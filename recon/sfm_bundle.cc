@@ -3,6 +3,8 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -42,19 +44,21 @@ struct ReprojectionCost {
 // intrinsics, or not refined in this adjustment): 10-dimensional Jets instead
 // of 10 + the camera's.
 struct FixedCameraCost {
+  static constexpr size_t kMaxParams = 12;
   FixedCameraCost(SfmCameraModel model, const std::vector<double>& camera, const Eigen::Vector2d& observed)
-      : cost_(model, observed), camera_(camera) {
-    VS_CHECK(camera_.size() <= kMaxParams);
+      : cost_(model, observed), num_params_(camera.size()) {
+    VS_CHECK(num_params_ <= kMaxParams);
+    std::copy(camera.begin(), camera.end(), camera_.begin());
   }
   template <typename T>
   bool operator()(const T* q, const T* t, const T* xyz, T* residuals) const {
     T camera[kMaxParams];
-    for (size_t k = 0; k < camera_.size(); ++k) camera[k] = T(camera_[k]);
+    for (size_t k = 0; k < num_params_; ++k) camera[k] = T(camera_[k]);
     return cost_(q, t, xyz, camera, residuals);
   }
-  static constexpr size_t kMaxParams = 12;
   ReprojectionCost cost_;
-  std::vector<double> camera_;
+  std::array<double, kMaxParams> camera_{};  // in place: one residual each, no allocation
+  size_t num_params_;
 };
 
 // ... and with the pose held fixed too (an image outside a local adjustment,
