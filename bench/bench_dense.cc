@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include <sys/resource.h>
@@ -62,6 +63,21 @@ void PrintSummary(const DenseSummary& s, double cpu_s) {
   std::printf("  cpu: %.1f s (%.2f s/view)\n", cpu_s, cpu_s / s.num_views);
 }
 
+// The dense step on a session, its progress (without the per-view lines) on
+// stderr; nullopt (the error printed) when it fails. `cpu_s`: process CPU time.
+std::optional<DenseSummary> TimedDense(const std::string& dir, const DenseOptions& options, double* cpu_s) {
+  const double cpu_start = CpuSeconds();
+  auto summary = RunDenseReconstruction(dir, options, [](const std::string& line) {
+    if (line.find("dense: view") == std::string::npos) std::fprintf(stderr, "%s\n", line.c_str());
+  });
+  *cpu_s = CpuSeconds() - cpu_start;
+  if (!summary.ok()) {
+    std::fprintf(stderr, "%s\n", summary.status().ToString().c_str());
+    return std::nullopt;
+  }
+  return *summary;
+}
+
 int RunSynthetic(const std::string& dir, int views, int width, int height, const DenseOptions& options, bool masks) {
   const SyntheticWorld world{SyntheticSceneOptions()};
   std::error_code ec;
@@ -88,18 +104,13 @@ int RunSynthetic(const std::string& dir, int views, int width, int height, const
   auto truth = ReadSyntheticSessionTruth(dir);
   if (!truth.ok()) return 1;
   fs::remove_all(fs::path(dir) / "dense", ec);
-  const double cpu_start = CpuSeconds();
-  auto summary = RunDenseReconstruction(dir, options, [](const std::string& line) {
-    if (line.find("dense: view") == std::string::npos) std::fprintf(stderr, "%s\n", line.c_str());
-  });
-  if (!summary.ok()) {
-    std::fprintf(stderr, "%s\n", summary.status().ToString().c_str());
-    return 1;
-  }
+  double cpu_s = 0.0;
+  const std::optional<DenseSummary> summary = TimedDense(dir, options, &cpu_s);
+  if (!summary) return 1;
   std::printf("synthetic %s: %d views %dx%d, max image size %d, iterations %d, neighbors %d, masks %s\n", dir.c_str(),
               views, width, height, options.max_image_size, options.patch_match.num_iterations,
               options.view_selection.num_neighbors, masks ? "yes" : "no");
-  PrintSummary(*summary, CpuSeconds() - cpu_start);
+  PrintSummary(*summary, cpu_s);
   auto cloud = ReadCloudPly(summary->fused_path);
   if (!cloud.ok()) return 1;
   std::vector<Eigen::Vector3d> points, reference;
@@ -175,17 +186,12 @@ int RunTemple(const std::string& data, const std::string& dir, const DenseOption
   volume.source = "middlebury-bbox";
   if (!WriteObjectVolume(model_dir + "/object.json", volume).ok()) return 1;
 
-  const double cpu_start = CpuSeconds();
-  auto summary = RunDenseReconstruction(dir, options, [](const std::string& line) {
-    if (line.find("dense: view") == std::string::npos) std::fprintf(stderr, "%s\n", line.c_str());
-  });
-  if (!summary.ok()) {
-    std::fprintf(stderr, "%s\n", summary.status().ToString().c_str());
-    return 1;
-  }
+  double cpu_s = 0.0;
+  const std::optional<DenseSummary> summary = TimedDense(dir, options, &cpu_s);
+  if (!summary) return 1;
   std::printf("templeSparseRing %s: max image size %d, iterations %d, neighbors %d\n", data.c_str(),
               options.max_image_size, options.patch_match.num_iterations, options.view_selection.num_neighbors);
-  PrintSummary(*summary, CpuSeconds() - cpu_start);
+  PrintSummary(*summary, cpu_s);
   auto cloud = ReadCloudPly(summary->fused_path);
   if (!cloud.ok()) return 1;
   size_t in_box = 0, on_fg = 0, projections = 0;
