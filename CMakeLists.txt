@@ -30,7 +30,6 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(spdlog REQUIRED)
 find_package(SQLite3 REQUIRED)
 # Point clouds: outliers, RANSAC planes, clustering, Poisson meshing, mesh I/O.
 find_package(Open3D REQUIRED)
@@ -46,14 +45,12 @@ if(VIEWSPHERE_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
 endif()
-if(VIEWSPHERE_BUILD_BENCH)
-  find_package(benchmark REQUIRED)
-endif()
 
 # Adds a GoogleTest executable NAME from the listed sources, linked to LIBS,
-# and registers each of its tests with ctest.
+# and registers each of its tests with ctest. CLI: the tests run the built
+# `viewsphere` (VIEWSPHERE_EXE), so it is built first.
 function(viewsphere_add_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "CLI" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT VIEWSPHERE_BUILD_TESTS)
     return()
   endif()
@@ -65,6 +62,9 @@ function(viewsphere_add_test name)
     VIEWSPHERE_EXE="$<TARGET_FILE:viewsphere>")
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
+  endif()
+  if(ARG_CLI)
+    add_dependencies(${name} viewsphere)
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")

@@ -18,10 +18,10 @@
 #include <open3d/geometry/TriangleMesh.h>
 #include <open3d/t/geometry/RaycastingScene.h>
 
-#include "recon/cloud_cleanup.h"
-#include "recon/cloud_test_util.h"
-#include "recon/session_model.h"
-#include "recon/surface_mesh.h"
+#include "recon/cloud/cleanup.h"
+#include "recon/cloud/test_util.h"
+#include "recon/sfm/session_model.h"
+#include "recon/cloud/surface_mesh.h"
 
 namespace vs = viewsphere;
 namespace core = open3d::core;

@@ -26,8 +26,8 @@
 
 #include "capture/memory.h"
 #include "fixtures/synthetic_session.h"
-#include "recon/cloud_ply.h"
-#include "recon/dense_reconstruction.h"
+#include "recon/cloud/ply.h"
+#include "recon/dense/reconstruction.h"
 
 namespace fs = std::filesystem;
 using namespace viewsphere;

@@ -1,4 +1,4 @@
-// bench_live_pose: the live localizer (recon/live_localizer.h) on one core.
+// bench_live_pose: the live localizer (recon/sfm/live_localizer.h) on one core.
 //   (1) live pose rate: median / p90 time per preview frame at 640 px
 //       (SIFT extraction shown separately) for several configurations
 //       (matcher, SIFT resolution, keypoints), on the synthetic world and on
@@ -33,9 +33,9 @@
 #include "capture/memory.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
-#include "recon/incremental_sfm.h"
-#include "recon/live_localizer.h"
-#include "recon/sfm_eval.h"
+#include "recon/sfm/incremental_sfm.h"
+#include "recon/sfm/live_localizer.h"
+#include "recon/sfm/eval.h"
 
 namespace fs = std::filesystem;
 using namespace viewsphere;

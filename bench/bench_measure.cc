@@ -1,5 +1,5 @@
 // bench_measure: relative error of the metric scale and of the object's
-// height per scale source (recon/measure.h), on
+// height per scale source (recon/measure/measure.h), on
 //   synthetic     the synthetic world (EXIF with the true distance; an ArUco
 //                 marker composited onto the table; a reference length
 //                 between two true camera centres), truth from the world;
@@ -27,9 +27,9 @@
 
 #include "capture/exif.h"
 #include "fixtures/synthetic_session.h"
-#include "recon/incremental_sfm.h"
-#include "recon/measure.h"
-#include "recon/sfm_eval.h"
+#include "recon/sfm/incremental_sfm.h"
+#include "recon/measure/measure.h"
+#include "recon/sfm/eval.h"
 
 namespace viewsphere {
 namespace {

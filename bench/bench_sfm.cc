@@ -38,10 +38,10 @@
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "guidance/capture_loop.h"
-#include "recon/colmap_model.h"
-#include "recon/colmap_runner.h"
-#include "recon/incremental_sfm.h"
-#include "recon/sfm_eval.h"
+#include "recon/sfm/colmap_model.h"
+#include "recon/sfm/colmap_runner.h"
+#include "recon/sfm/incremental_sfm.h"
+#include "recon/sfm/eval.h"
 
 namespace fs = std::filesystem;
 using namespace viewsphere;

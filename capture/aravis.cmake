@@ -13,10 +13,3 @@ viewsphere_add_test(aravis_source_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/aravis_source_test.cc
   LIBS viewsphere_aravis_testing
   TIMEOUT 120)
-
-if(VIEWSPHERE_BUILD_BENCH)
-  # Frames/s delivered to the app thread and copies per frame, in-process and GigE fakes.
-  add_executable(bench_aravis ${PROJECT_SOURCE_DIR}/bench/bench_aravis.cc)
-  target_link_libraries(bench_aravis PRIVATE viewsphere_aravis_testing)
-  set_target_properties(bench_aravis PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
-endif()

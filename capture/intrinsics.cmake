@@ -16,7 +16,5 @@ viewsphere_add_test(calibration_test
 viewsphere_add_test(calibrate_cli_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/calibrate_cli_test.cc
   LIBS viewsphere_capture
-  TIMEOUT 120)
-if(TARGET calibrate_cli_test)
-  add_dependencies(calibrate_cli_test viewsphere)
-endif()
+  TIMEOUT 120
+  CLI)

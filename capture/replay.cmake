@@ -23,18 +23,3 @@ viewsphere_add_test(quality_gate_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/quality_gate_test.cc
   LIBS viewsphere_capture
   TIMEOUT 60)
-# End to end: runs the built `viewsphere cameras --json`.
-viewsphere_add_test(cameras_cli_test
-  SOURCES ${PROJECT_SOURCE_DIR}/ui/cmd_cameras_test.cc
-  LIBS viewsphere_capture
-  TIMEOUT 60)
-if(TARGET cameras_cli_test)
-  add_dependencies(cameras_cli_test viewsphere)
-endif()
-
-if(VIEWSPHERE_BUILD_BENCH)
-  # Frames/s and copies per frame of the folder: and video: replays.
-  add_executable(bench_replay ${PROJECT_SOURCE_DIR}/bench/bench_replay.cc)
-  target_link_libraries(bench_replay PRIVATE viewsphere_capture)
-  set_target_properties(bench_replay PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
-endif()

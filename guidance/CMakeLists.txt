@@ -13,7 +13,7 @@ add_library(viewsphere_guidance STATIC
   capture_loop.cc
   shot_worker.cc
 )
-target_link_libraries(viewsphere_guidance PUBLIC viewsphere_capture viewsphere_recon Eigen3::Eigen)
+target_link_libraries(viewsphere_guidance PUBLIC viewsphere_capture viewsphere_recon_sfm Eigen3::Eigen)
 
 viewsphere_add_test(guidance_test
   SOURCES

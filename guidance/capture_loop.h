@@ -1,5 +1,5 @@
 // The guided capture loop's controller: every shot becomes an incremental SfM
-// update (recon/incremental_sfm.h) and a new hint (guidance/guidance.h).
+// update (recon/sfm/incremental_sfm.h) and a new hint (guidance/guidance.h).
 //
 //   CaptureLoop loop(options);
 //   loop.Begin();
@@ -21,8 +21,8 @@
 
 #include "capture/status.h"
 #include "guidance/guidance.h"
-#include "recon/incremental_sfm.h"
-#include "recon/object_volume.h"
+#include "recon/sfm/incremental_sfm.h"
+#include "recon/sfm/object_volume.h"
 
 namespace viewsphere {
 

@@ -5,7 +5,39 @@
 viewsphere_add_test(loop_e2e_test
   SOURCES loop_e2e_test.cc
   LIBS viewsphere_fixtures viewsphere_recon
-  TIMEOUT 600)
-if(TARGET loop_e2e_test)
-  add_dependencies(loop_e2e_test viewsphere)
+  TIMEOUT 600
+  CLI)
+# `viewsphere record` / `session info` end to end.
+viewsphere_add_test(record_e2e_test
+  SOURCES record_e2e_test.cc
+  LIBS viewsphere_capture
+  TIMEOUT 300
+  CLI)
+
+# The include rules of docs/architecture.md on every source file, and the
+# check itself on a tiny tree that breaks them (it must name the include).
+if(VIEWSPHERE_BUILD_TESTS)
+  add_test(NAME layering.IncludeRules
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+  set(_vs_bad_tree ${CMAKE_CURRENT_BINARY_DIR}/layering_violation)
+  file(WRITE ${_vs_bad_tree}/recon/sfm/bad.cc "#include \"recon/sfm/camera.h\"\n#include \"guidance/hints.h\"\n")
+  file(WRITE ${_vs_bad_tree}/guidance/fine.cc "#include \"recon/sfm/camera.h\"\n")
+  add_test(NAME layering.CheckCatchesAnUpwardInclude
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${_vs_bad_tree} -DMIN_FILES=2 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+  set_tests_properties(layering.CheckCatchesAnUpwardInclude PROPERTIES
+    PASS_REGULAR_EXPRESSION "recon/sfm/bad.cc \\(room recon/sfm\\) includes \"guidance/hints.h\".*1 include\\(s\\) break")
+endif()
+
+# scripts/check_skips.py (run by scripts/test.sh after ctest) on authored
+# JUnit files: an unlisted skip fails, a listed one passes, a suite whose
+# set-up failed fails even when listed.
+if(VIEWSPHERE_BUILD_TESTS)
+  set(_vs_skips ${CMAKE_CURRENT_SOURCE_DIR}/check_skips)
+  set(_vs_skips_run ${_vs_skips}/run_case.sh ${PROJECT_SOURCE_DIR}/scripts/check_skips.py)
+  add_test(NAME skips.UnlistedSkipFails COMMAND ${_vs_skips_run} 1
+    "FAIL Data.NeedsCamera: skipped \\(no camera on this machine\\)" ${_vs_skips}/junit_one_skip.xml ${_vs_skips}/allow_none.txt)
+  add_test(NAME skips.ListedSkipPasses COMMAND ${_vs_skips_run} 0
+    "2 tests, 1 allowed skips" ${_vs_skips}/junit_one_skip.xml ${_vs_skips}/allow_camera.txt)
+  add_test(NAME skips.SetupFailureFailsEvenWhenListed COMMAND ${_vs_skips_run} 1
+    "FAIL Setup.Broken: its suite's set-up failed" ${_vs_skips}/junit.xml ${_vs_skips}/allow_all.txt)
 endif()

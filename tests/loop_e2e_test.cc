@@ -15,8 +15,8 @@
 #include "capture/session_store.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
-#include "recon/colmap_model.h"
-#include "recon/object_volume.h"
+#include "recon/sfm/colmap_model.h"
+#include "recon/sfm/object_volume.h"
 #include "tests/e2e_util.h"
 
 namespace viewsphere {

@@ -1,0 +1,260 @@
+// End to end: `viewsphere clean SESSION` and `viewsphere mesh SESSION` on a
+// synthetic session whose SESSION/dense/fused.ply this test writes from
+// ground-truth surface samples (labels known), and the CLI's refusals of bad
+// input that must never replace an existing cleaned.ply or mesh.ply.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <open3d/core/Tensor.h>
+#include <open3d/geometry/KDTreeFlann.h>
+#include <open3d/geometry/PointCloud.h>
+#include <open3d/geometry/TriangleMesh.h>
+#include <open3d/t/geometry/RaycastingScene.h>
+
+#include "recon/cloud/ply.h"
+#include "recon/sfm/object_volume.h"
+#include "recon/cloud/test_util.h"
+
+namespace viewsphere {
+namespace {
+namespace fs = std::filesystem;
+using testing_util::PointLabel;
+
+// Runs the viewsphere executable with `arguments`; stdout+stderr and the exit code.
+std::string RunViewsphere(const std::string& arguments, int* exit_code) {
+  const std::string command = std::string("'") + VIEWSPHERE_EXE + "' " + arguments + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string output;
+  char buffer[4096];
+  while (pipe != nullptr && fgets(buffer, sizeof(buffer), pipe) != nullptr) output += buffer;
+  const int status = pipe ? pclose(pipe) : -1;
+  *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return output;
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream out;
+  out << in.rdbuf();
+  return out.str();
+}
+
+class CloudE2ETest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string((fs::temp_directory_path() / ("vs_cloud_e2e_" + std::to_string(::getpid()))).string());
+    fs::remove_all(*root_);
+    session_ = new std::string(*root_ + "/session");
+    world_ = new SyntheticWorld(SyntheticSceneOptions());
+    auto renderer = Renderer::Create();
+    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
+    SyntheticSessionOptions options;
+    options.width = 320;
+    options.height = 240;
+    options.focal_px = 300.0;
+    options.ring_views = 6;
+    options.upper_views = 3;
+    options.sparse_samples = 300;
+    options.render.msaa_samples = 1;
+    auto truth = MakeSyntheticSession(*session_, *world_, renderer->get(), options);
+    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
+    truth_ = new SyntheticSessionTruth(*truth);
+    testing_util::LabelledCloudOptions cloud_options;
+    cloud_options.object_samples = 20000;
+    cloud_options.scene_samples = 40000;
+    input_ = new testing_util::LabelledCloud(MakeLabelledCloud(*world_, truth_->model_from_world, cloud_options));
+    ASSERT_TRUE(WriteCloudPly(*session_ + "/dense/fused.ply", input_->cloud).ok());
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete input_;
+    delete truth_;
+    delete world_;
+    delete session_;
+    delete root_;
+  }
+  // Labels of the points of `cloud` (each matched to its input point).
+  static std::vector<PointLabel> LabelsOf(const open3d::geometry::PointCloud& cloud) {
+    open3d::geometry::KDTreeFlann tree(input_->cloud);
+    std::vector<PointLabel> labels;
+    std::vector<int> index;
+    std::vector<double> squared;
+    for (const Eigen::Vector3d& p : cloud.points_) {
+      EXPECT_EQ(tree.SearchKNN(p, 1, index, squared), 1);
+      EXPECT_LT(squared[0], 1e-10);  // float rounding only
+      labels.push_back(input_->labels[index[0]]);
+    }
+    return labels;
+  }
+  static std::string* root_;
+  static std::string* session_;
+  static SyntheticWorld* world_;
+  static SyntheticSessionTruth* truth_;
+  static testing_util::LabelledCloud* input_;
+};
+std::string* CloudE2ETest::root_ = nullptr;
+std::string* CloudE2ETest::session_ = nullptr;
+SyntheticWorld* CloudE2ETest::world_ = nullptr;
+SyntheticSessionTruth* CloudE2ETest::truth_ = nullptr;
+testing_util::LabelledCloud* CloudE2ETest::input_ = nullptr;
+
+TEST_F(CloudE2ETest, CleanKeepsTheObjectAndReplaysItsEditList) {
+  int code = 0;
+  const std::string output = RunViewsphere("clean '" + *session_ + "'", &code);
+  ASSERT_EQ(code, 0) << output;
+  EXPECT_NE(output.find("clean: plane: removed"), std::string::npos) << output;
+  auto cleaned = ReadCloudPly(*session_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(cleaned.ok()) << cleaned.status().ToString();
+  const std::vector<PointLabel> labels = LabelsOf(*cleaned);
+  size_t object = std::count(labels.begin(), labels.end(), PointLabel::kObject);
+  const size_t input_object = std::count(input_->labels.begin(), input_->labels.end(), PointLabel::kObject);
+  std::fprintf(stderr, "cleaned: %zu points, %zu object of %zu\n", labels.size(), object, input_object);
+  EXPECT_GE(object, 0.98 * input_object);
+  EXPECT_GE(object, 0.99 * labels.size());  // what is left is the object
+  EXPECT_TRUE(cleaned->HasNormals());
+  EXPECT_TRUE(cleaned->HasColors());
+  // The table it removed is kept for measure: the true table (world z = 0) in the model gauge.
+  auto plane = ReadSupportPlane(*session_ + "/dense/support_plane.json");
+  ASSERT_TRUE(plane.ok()) << plane.status().ToString();
+  const Sim3d& sim = truth_->model_from_world;
+  const Eigen::Vector3d up = sim.rotation * Eigen::Vector3d::UnitZ();
+  EXPECT_GT(plane->head<3>().dot(up), std::cos(2.0 * M_PI / 180.0));
+  EXPECT_NEAR(plane->head<3>().dot(sim.Apply(Eigen::Vector3d::Zero())) + (*plane)[3], 0.0, 0.002 * sim.scale);
+
+  // The recorded edit list replays to the same file.
+  const std::string first = ReadBytes(*session_ + "/dense/cleaned.ply");
+  fs::copy_file(*session_ + "/dense/clean_edits.json", *root_ + "/edits.json", fs::copy_options::overwrite_existing);
+  const std::string replay = RunViewsphere("clean '" + *session_ + "' --edits '" + *root_ + "/edits.json'", &code);
+  ASSERT_EQ(code, 0) << replay;
+  EXPECT_EQ(ReadBytes(*session_ + "/dense/cleaned.ply"), first);
+}
+
+TEST_F(CloudE2ETest, MeshIsCloseToTheTrueObjectAndColouredFromTheImages) {
+  int code = 0;
+  if (!fs::exists(*session_ + "/dense/cleaned.ply")) {
+    const std::string output = RunViewsphere("clean '" + *session_ + "'", &code);
+    ASSERT_EQ(code, 0) << output;
+  }
+  const std::string output = RunViewsphere("mesh '" + *session_ + "' --threads 1", &code);
+  ASSERT_EQ(code, 0) << output;
+  auto mesh = ReadMeshPly(*session_ + "/mesh/mesh.ply");
+  ASSERT_TRUE(mesh.ok()) << mesh.status().ToString();
+  ASSERT_GT(mesh->triangles_.size(), 10000u);
+  ASSERT_TRUE(mesh->HasVertexColors());
+  // Distances to the true object surface, in the model gauge.
+  const SceneMesh& scene = world_->mesh();
+  std::vector<float> vertices;
+  for (const Eigen::Vector3f& v : scene.vertices) {
+    const Eigen::Vector3d x = truth_->model_from_world.Apply(v.cast<double>());
+    vertices.insert(vertices.end(), {float(x.x()), float(x.y()), float(x.z())});
+  }
+  std::vector<uint32_t> triangles;
+  for (size_t t = 0; t < scene.triangles.size(); ++t) {
+    if (scene.triangle_labels[t] != SceneMesh::kObject) continue;
+    triangles.insert(triangles.end(), {uint32_t(scene.triangles[t][0]), uint32_t(scene.triangles[t][1]),
+                                       uint32_t(scene.triangles[t][2])});
+  }
+  namespace core = open3d::core;
+  open3d::t::geometry::RaycastingScene truth(1);
+  truth.AddTriangles(core::Tensor(vertices, {int64_t(vertices.size() / 3), 3}, core::Float32),
+                     core::Tensor(triangles, {int64_t(triangles.size() / 3), 3}, core::UInt32));
+  std::vector<float> query;
+  for (const Eigen::Vector3d& v : mesh->vertices_) query.insert(query.end(), {float(v.x()), float(v.y()), float(v.z())});
+  std::vector<float> distance =
+      truth.ComputeDistance(core::Tensor(query, {int64_t(query.size() / 3), 3}, core::Float32), 1).ToFlatVector<float>();
+  std::sort(distance.begin(), distance.end());
+  const double scale = truth_->model_from_world.scale;
+  const double median_mm = 1000.0 * distance[distance.size() / 2] / scale;
+  const double p95_mm = 1000.0 * distance[distance.size() * 95 / 100] / scale;
+  std::fprintf(stderr, "mesh: %zu vertices, distance to the true object median %.3f mm, p95 %.3f mm\n%s",
+               mesh->vertices_.size(), median_mm, p95_mm, output.c_str());
+  EXPECT_LT(median_mm, 0.3);  // the cloud's noise is 0.5 mm per axis
+  EXPECT_LT(p95_mm, 1.0);
+  // Most vertices got an image colour; the images are not the flat label colours of the cloud.
+  size_t from_images = 0, total = 0;
+  ASSERT_EQ(std::sscanf(output.substr(output.find("colours: ")).c_str(), "colours: %zu vertices from the images, %zu",
+                        &from_images, &total),
+            2)
+      << output;
+  EXPECT_GT(from_images, 0.9 * mesh->vertices_.size());
+  size_t not_label_colour = 0;
+  for (const Eigen::Vector3d& c : mesh->vertex_colors_) not_label_colour += (c - Eigen::Vector3d(0.8, 0.3, 0.2)).norm() > 0.05;
+  EXPECT_GT(not_label_colour, 0.9 * mesh->vertices_.size());
+}
+
+TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
+  const std::string dir = *root_ + "/bad";
+  fs::create_directories(dir + "/dense");
+  fs::create_directories(dir + "/mesh");
+  int code = 0;
+  std::string output = RunViewsphere("clean '" + dir + "'", &code);
+  EXPECT_EQ(code, 3) << output;
+  EXPECT_NE(output.find("fused.ply does not exist"), std::string::npos) << output;
+  output = RunViewsphere("mesh '" + dir + "'", &code);
+  EXPECT_EQ(code, 3) << output;
+  EXPECT_NE(output.find("viewsphere dense"), std::string::npos) << output;
+  output = RunViewsphere("clean '" + *root_ + "/no-such-session'", &code);
+  EXPECT_NE(code, 0) << output;
+
+  // Existing outputs that must survive every failure below.
+  const std::string sentinel = "sentinel: an earlier good result\n";
+  std::ofstream(dir + "/dense/cleaned.ply") << sentinel;
+  std::ofstream(dir + "/mesh/mesh.ply") << sentinel;
+  const auto outputs_intact = [&] {
+    EXPECT_EQ(ReadBytes(dir + "/dense/cleaned.ply"), sentinel);
+    EXPECT_EQ(ReadBytes(dir + "/mesh/mesh.ply"), sentinel);
+  };
+
+  ASSERT_TRUE(WriteCloudPly(dir + "/dense/fused.ply", open3d::geometry::PointCloud()).ok());
+  output = RunViewsphere("clean '" + dir + "'", &code);
+  EXPECT_EQ(code, 1) << output;
+  EXPECT_NE(output.find("holds no points"), std::string::npos) << output;
+  outputs_intact();
+
+  open3d::geometry::PointCloud tiny;
+  for (int i = 0; i < 20; ++i) tiny.points_.emplace_back(0.01 * i, 0.0, 0.0);
+  ASSERT_TRUE(WriteCloudPly(dir + "/dense/fused.ply", tiny).ok());
+  output = RunViewsphere("clean '" + dir + "'", &code);
+  EXPECT_EQ(code, 1) << output;
+  EXPECT_NE(output.find("20 points"), std::string::npos) << output;
+  outputs_intact();
+
+  // mesh reads cleaned.ply first: a damaged one is reported, not meshed.
+  output = RunViewsphere("mesh '" + dir + "'", &code);
+  EXPECT_EQ(code, 4) << output;
+  EXPECT_NE(output.find("cleaned.ply"), std::string::npos) << output;
+  outputs_intact();
+  fs::rename(dir + "/dense/cleaned.ply", dir + "/dense/cleaned.keep");
+  output = RunViewsphere("mesh '" + dir + "'", &code);  // the tiny fused.ply
+  EXPECT_EQ(code, 1) << output;
+  EXPECT_NE(output.find("20 points"), std::string::npos) << output;
+  fs::rename(dir + "/dense/cleaned.keep", dir + "/dense/cleaned.ply");
+  outputs_intact();
+
+  std::ofstream(dir + "/edits.json") << "{\"version\": 1, \"edits\": [\n  {\"op\": \"delete_box\", \"center\": [0, 0, 0], "
+                                        "\"half_size\": [1, -1, 1]}\n]}\n";
+  output = RunViewsphere("clean '" + dir + "' --edits '" + dir + "/edits.json'", &code);
+  EXPECT_EQ(code, 4) << output;
+  EXPECT_NE(output.find("edits[0]"), std::string::npos) << output;
+  EXPECT_NE(output.find("half_size"), std::string::npos) << output;
+  std::ofstream(dir + "/edits.json") << "{\"version\": 1,\n \"edits\": [\n  {\"op\": \"delete_box\",,}\n]}\n";
+  output = RunViewsphere("clean '" + dir + "' --edits '" + dir + "/edits.json'", &code);
+  EXPECT_EQ(code, 4) << output;
+  EXPECT_NE(output.find("edits.json:3:"), std::string::npos) << output;
+  outputs_intact();
+
+  std::ofstream(dir + "/dense/fused.ply") << "ply\nformat binary_little_endian 1.0\nelement vertex 100\n";
+  output = RunViewsphere("clean '" + dir + "'", &code);
+  EXPECT_EQ(code, 4) << output;
+  outputs_intact();
+}
+
+}  // namespace
+}  // namespace viewsphere

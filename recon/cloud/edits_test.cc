@@ -1,0 +1,355 @@
+// Manual edits on constructed clouds: exact box and polygon selections against
+// known geometry and a known camera, plane removal, undo/redo, the edit-list
+// JSON (round trip, replay, errors) and the PLY writer.
+#include "recon/cloud/edits.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <open3d/geometry/PointCloud.h>
+
+#include "recon/cloud/ply.h"
+
+namespace viewsphere {
+namespace {
+namespace fs = std::filesystem;
+using open3d::geometry::PointCloud;
+
+std::shared_ptr<PointCloud> CloudOf(const std::vector<Eigen::Vector3d>& points) {
+  auto cloud = std::make_shared<PointCloud>();
+  cloud->points_ = points;
+  for (size_t i = 0; i < points.size(); ++i) {
+    cloud->colors_.emplace_back((i % 7) / 7.0, 0.5, 1.0);
+    cloud->normals_.push_back(Eigen::Vector3d::UnitZ());
+  }
+  return cloud;
+}
+
+TEST(DeleteBox, RemovesExactlyThePointsInsideARotatedBox) {
+  DeleteBoxEdit box;
+  box.center = Eigen::Vector3d(0.3, -0.2, 1.5);
+  box.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
+  box.half_size = Eigen::Vector3d(0.1, 0.2, 0.05);
+  // Points on a grid in the box frame: inside when every |coordinate| is at
+  // most 90 % of the half size, outside when one is at least 110 %.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  std::vector<Eigen::Vector3d> points;
+  std::set<size_t> inside;
+  while (points.size() < 5000) {
+    const Eigen::Vector3d unit(u(rng), u(rng), u(rng));  // in half sizes
+    const double m = unit.cwiseAbs().maxCoeff();
+    if (m > 0.9 && m < 1.1) continue;
+    if (m <= 0.9) inside.insert(points.size());
+    points.push_back(box.center + box.rotation * unit.cwiseProduct(box.half_size));
+  }
+  ASSERT_GT(inside.size(), 100u);
+  CloudEditor editor(CloudOf(points));
+  auto removed = editor.Apply(box, EditContext());
+  ASSERT_TRUE(removed.ok()) << removed.status().ToString();
+  EXPECT_EQ(*removed, inside.size());
+  const std::vector<size_t> removed_indices = editor.applied().back().removed;
+  EXPECT_EQ(std::set<size_t>(removed_indices.begin(), removed_indices.end()), inside);
+  EXPECT_EQ(editor.num_points(), points.size() - inside.size());
+}
+
+// One PINHOLE camera 640x480 looking down +z of the world from the origin.
+SparseModel OneCameraModel(const Rigid3d& cam_from_world) {
+  SparseModel model;
+  ModelCamera camera;
+  camera.camera_id = 1;
+  camera.intrinsics.model = "PINHOLE";
+  camera.intrinsics.width = 640;
+  camera.intrinsics.height = 480;
+  camera.intrinsics.params = {500.0, 500.0, 320.0, 240.0};
+  model.cameras[1] = camera;
+  ModelImage image;
+  image.image_id = 1;
+  image.camera_id = 1;
+  image.name = "0001.jpg";
+  image.cam_from_world = cam_from_world;
+  model.images[1] = image;
+  return model;
+}
+
+TEST(PolygonEdit, DeleteAndKeepAgainstAKnownCamera) {
+  const Rigid3d cam_from_world = LookAt(Eigen::Vector3d(1, 2, 3), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d::UnitZ());
+  const SparseModel model = OneCameraModel(cam_from_world);
+  const Rigid3d world_from_cam = cam_from_world.Inverse();
+  // A triangle in pixels; points back-projected from pixels clearly inside
+  // (barycentric coordinates all >= 0.05) or clearly outside (one <= -0.05)
+  // at random depths, plus points behind the camera.
+  const std::vector<Eigen::Vector2d> triangle = {{100, 80}, {560, 150}, {250, 420}};
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> px(0.0, 640.0), py(0.0, 480.0), depth(0.5, 6.0);
+  std::vector<Eigen::Vector3d> points;
+  std::set<size_t> inside, behind;
+  const Eigen::Vector2d a = triangle[0], b = triangle[1], c = triangle[2];
+  const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+  while (points.size() < 4000) {
+    const Eigen::Vector2d p(px(rng), py(rng));
+    const double l1 = ((b - p).x() * (c - p).y() - (b - p).y() * (c - p).x()) / area;
+    const double l2 = ((c - p).x() * (a - p).y() - (c - p).y() * (a - p).x()) / area;
+    const double l3 = 1.0 - l1 - l2;
+    const double lmin = std::min({l1, l2, l3});
+    if (lmin > -0.05 && lmin < 0.05) continue;
+    const double z = depth(rng);
+    const Eigen::Vector3d x_cam((p.x() - 320.0) / 500.0 * z, (p.y() - 240.0) / 500.0 * z, z);
+    if (lmin >= 0.05) inside.insert(points.size());
+    points.push_back(world_from_cam * x_cam);
+    if (points.size() % 10 == 0) {
+      // The mirror image behind the camera projects to the same pixel.
+      behind.insert(points.size());
+      points.push_back(world_from_cam * (-x_cam));
+    }
+  }
+  ASSERT_GT(inside.size(), 500u);
+  auto cloud = CloudOf(points);
+  EditContext context;
+  context.model = &model;
+
+  CloudEditor editor(cloud);
+  PolygonEdit edit;
+  edit.image_name = "0001.jpg";
+  edit.polygon_px = triangle;
+  auto removed = editor.Apply(edit, context);
+  ASSERT_TRUE(removed.ok()) << removed.status().ToString();
+  const auto& deleted = editor.applied().back().removed;
+  EXPECT_EQ(std::set<size_t>(deleted.begin(), deleted.end()), inside);
+
+  CloudEditor keeper(cloud);
+  edit.keep_inside = true;
+  ASSERT_TRUE(keeper.Apply(edit, context).ok());
+  const std::vector<size_t> kept = keeper.KeptIndices();
+  EXPECT_EQ(std::set<size_t>(kept.begin(), kept.end()), inside);
+  // The mirrored points behind the camera project to their twin's pixel
+  // (inside for many); the equalities above say none was deleted or kept.
+  ASSERT_GT(behind.size(), 100u);
+
+  // Errors: unknown image, no model.
+  edit.image_name = "nope.jpg";
+  auto unknown = keeper.Apply(edit, context);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(unknown.status().message().find("nope.jpg"), std::string::npos);
+  edit.image_name = "0001.jpg";
+  EXPECT_EQ(keeper.Apply(edit, EditContext()).status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_EQ(keeper.applied().size(), 1u);  // failed edits change nothing
+}
+
+TEST(DeletePlane, AutomaticPlaneOnNoisyTableWithSphere) {
+  // Table: the tilted plane n.x + d = 0 with Gaussian noise; a sphere resting above it.
+  const Eigen::Vector3d n = Eigen::Vector3d(0.1, -0.2, 1.0).normalized();
+  const double d = -0.3;
+  const Eigen::Vector3d u = n.unitOrthogonal(), v = n.cross(u);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 0.002);
+  std::vector<Eigen::Vector3d> points;
+  std::vector<int> is_table;
+  const Eigen::Vector3d on_plane = -d * n;
+  for (int i = 0; i < 20000; ++i) {
+    points.push_back(on_plane + uniform(rng) * u + uniform(rng) * v + noise(rng) * n);
+    is_table.push_back(1);
+  }
+  const Eigen::Vector3d sphere_center = on_plane + 0.32 * n;
+  for (int i = 0; i < 10000; ++i) {
+    Eigen::Vector3d dir(noise(rng), noise(rng), noise(rng));
+    points.push_back(sphere_center + 0.3 * dir.normalized());
+    is_table.push_back(0);
+  }
+  auto cloud = CloudOf(points);
+  CleanupOptions options;
+  options.crop_to_volume = false;
+  options.remove_outliers = false;
+  options.keep_central_components = false;
+  auto result = AutomaticCleanup(*cloud, nullptr, options);
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  ASSERT_TRUE(result->plane.has_value());
+  const Eigen::Vector3d found = result->plane->head<3>();
+  EXPECT_GT(std::abs(found.dot(n)), std::cos(0.5 * M_PI / 180.0));
+  EXPECT_NEAR(std::abs((*result->plane)[3]), std::abs(d), 0.002);
+  size_t table_kept = 0, sphere_kept = 0;
+  for (size_t i : result->kept) (is_table[i] ? table_kept : sphere_kept)++;
+  EXPECT_LT(table_kept, 200u);       // < 1 % of the table survives
+  EXPECT_GT(sphere_kept, 9800u);     // the sphere touches the table only at its bottom
+
+  // The manual edit with the true plane removes the table band and what lies below.
+  CloudEditor editor(cloud);
+  DeletePlaneEdit plane;
+  plane.plane = Eigen::Vector4d(n.x(), n.y(), n.z(), d) * 3.0;  // normalised when applied
+  plane.distance = 0.008;
+  plane.below = true;
+  auto removed = editor.Apply(plane, EditContext());
+  ASSERT_TRUE(removed.ok());
+  size_t expected = 0;
+  for (const Eigen::Vector3d& p : points) expected += n.dot(p) + d <= 0.008;
+  EXPECT_EQ(*removed, expected);
+  EXPECT_GT(*removed, 19990u);
+}
+
+TEST(CloudEditor, UndoRestoresExactlyAndRedoReapplies) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 3000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+  auto cloud = CloudOf(points);
+  CloudEditor editor(cloud);
+  DeleteBoxEdit box1;
+  box1.half_size = Eigen::Vector3d(0.5, 0.5, 0.5);
+  DeleteBoxEdit box2;
+  box2.center = Eigen::Vector3d(0.5, 0.5, 0.5);
+  box2.half_size = Eigen::Vector3d(0.4, 0.4, 0.4);  // overlaps box1: only what is left counts
+  DeletePlaneEdit plane;
+  plane.plane = Eigen::Vector4d(1, 0, 0, -0.8);
+  plane.distance = 0.0;
+  plane.below = true;  // removes x <= 0.8
+  ASSERT_TRUE(editor.Apply(box1, EditContext()).ok());
+  const std::vector<size_t> after_one = editor.KeptIndices();
+  ASSERT_TRUE(editor.Apply(box2, EditContext()).ok());
+  const std::vector<size_t> after_two = editor.KeptIndices();
+  ASSERT_TRUE(editor.Apply(plane, EditContext()).ok());
+  EXPECT_LT(editor.num_points(), after_two.size());
+  EXPECT_LT(after_two.size(), after_one.size());
+
+  EXPECT_TRUE(editor.Undo());
+  EXPECT_EQ(editor.KeptIndices(), after_two);
+  EXPECT_TRUE(editor.Undo());
+  EXPECT_EQ(editor.KeptIndices(), after_one);
+  EXPECT_TRUE(editor.Redo());
+  EXPECT_EQ(editor.KeptIndices(), after_two);
+  EXPECT_TRUE(editor.Undo());
+  EXPECT_TRUE(editor.Undo());
+  EXPECT_FALSE(editor.Undo());
+  EXPECT_EQ(editor.num_points(), points.size());
+  const auto restored = editor.Result();
+  ASSERT_EQ(restored->points_.size(), points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    ASSERT_EQ(restored->points_[i], cloud->points_[i]);
+    ASSERT_EQ(restored->colors_[i], cloud->colors_[i]);
+  }
+  // A new edit after undo drops the redo stack.
+  EXPECT_TRUE(editor.CanRedo());
+  ASSERT_TRUE(editor.Apply(box2, EditContext()).ok());
+  EXPECT_FALSE(editor.CanRedo());
+  EXPECT_EQ(editor.Edits().size(), 1u);
+}
+
+TEST(EditList, JsonRoundTripsAndReplaysToTheSameCloud) {
+  const Rigid3d cam_from_world = LookAt(Eigen::Vector3d(0, -3, 1), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d::UnitZ());
+  const SparseModel model = OneCameraModel(cam_from_world);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 5000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+  auto cloud = CloudOf(points);
+  EditContext context;
+  context.model = &model;
+  CloudEditor editor(cloud);
+  AutomaticEdit automatic;
+  automatic.options.crop_to_volume = false;
+  automatic.options.remove_plane = false;
+  automatic.options.outlier_std_ratio = 1.7;
+  DeleteBoxEdit box;
+  box.center = Eigen::Vector3d(0.1234567890123, -0.3, 0.2);
+  box.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
+  box.half_size = Eigen::Vector3d(0.3, 0.2, 0.1);
+  PolygonEdit polygon;
+  polygon.image_name = "0001.jpg";
+  polygon.polygon_px = {{100.5, 100.25}, {500, 120}, {420, 400}, {90, 380}};
+  polygon.keep_inside = true;
+  DeletePlaneEdit plane;
+  plane.plane = Eigen::Vector4d(0.0, 0.3, 1.0, 0.1);
+  plane.distance = 0.05;
+  ASSERT_TRUE(editor.Apply(automatic, context).ok());
+  ASSERT_TRUE(editor.Apply(box, context).ok());
+  ASSERT_TRUE(editor.Apply(polygon, context).ok());
+  ASSERT_TRUE(editor.Apply(plane, context).ok());
+  for (const AppliedEdit& applied : editor.applied()) EXPECT_GT(applied.removed.size(), 0u) << EditName(applied.edit);
+
+  const std::string json = EditListToJson(editor.Edits());
+  auto parsed = ParseEditList(json, "edits.json");
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  ASSERT_EQ(parsed->size(), 4u);
+  EXPECT_EQ(EditListToJson(*parsed), json);
+
+  const std::string path = (fs::temp_directory_path() / ("vs_edits_" + std::to_string(::getpid()) + ".json")).string();
+  ASSERT_TRUE(WriteEditList(path, editor.Edits()).ok());
+  auto read = ReadEditList(path);
+  fs::remove(path);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  CloudEditor replay(cloud);
+  for (const CloudEdit& edit : *read) ASSERT_TRUE(replay.Apply(edit, context).ok());
+  EXPECT_EQ(replay.KeptIndices(), editor.KeptIndices());
+}
+
+TEST(EditList, ErrorsNameTheLineOrTheField) {
+  auto syntax = ParseEditList("{\n  \"version\": 1,\n  \"edits\": [\n    {\"op\": \"delete_box\",]\n}", "e.json");
+  ASSERT_FALSE(syntax.ok());
+  EXPECT_EQ(syntax.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(syntax.status().message().find("e.json:4:"), std::string::npos) << syntax.status().message();
+
+  auto field = ParseEditList(R"({"version": 1, "edits": [
+      {"op": "delete_box", "center": [0, 0, 0], "half_size": [1, 1, 1]},
+      {"op": "delete_box", "center": [0, 0, 0], "half_size": [1, "a", 1]}]})",
+                             "e.json");
+  ASSERT_FALSE(field.ok());
+  EXPECT_NE(field.status().message().find("edits[1].half_size"), std::string::npos) << field.status().message();
+
+  auto op = ParseEditList(R"({"edits": [{"op": "explode"}]})", "e.json");
+  ASSERT_FALSE(op.ok());
+  EXPECT_NE(op.status().message().find("edits[0].op"), std::string::npos) << op.status().message();
+
+  auto polygon = ParseEditList(R"({"edits": [{"op": "keep_polygon", "image": "a.jpg", "polygon_px": [[0, 0], [1, 1]]}]})",
+                               "e.json");
+  ASSERT_FALSE(polygon.ok());
+  EXPECT_NE(polygon.status().message().find("at least 3"), std::string::npos) << polygon.status().message();
+
+  auto option = ParseEditList(R"({"edits": [{"op": "automatic", "options": {"cluster_eps": 2}}]})", "e.json");
+  ASSERT_FALSE(option.ok());
+  EXPECT_NE(option.status().message().find("edits[0].options.cluster_eps"), std::string::npos);
+
+  auto version = ParseEditList(R"({"version": 2, "edits": []})", "e.json");
+  EXPECT_FALSE(version.ok());
+  EXPECT_EQ(ReadEditList("/nonexistent/edits.json").status().code(), StatusCode::kNotFound);
+}
+
+TEST(CloudPly, WritesFloatBinaryAndReadsBack) {
+  std::vector<Eigen::Vector3d> points = {{0.1, 0.2, 0.3}, {-1.5, 2.25, 1e3}, {0, 0, 0}};
+  auto cloud = CloudOf(points);
+  const std::string path = (fs::temp_directory_path() / ("vs_ply_" + std::to_string(::getpid()) + ".ply")).string();
+  ASSERT_TRUE(WriteCloudPly(path, *cloud).ok());
+  std::ifstream in(path, std::ios::binary);
+  std::string header, line;
+  while (std::getline(in, line) && line != "end_header") header += line + "\n";
+  EXPECT_NE(header.find("format binary_little_endian 1.0"), std::string::npos);
+  EXPECT_NE(header.find("property float x"), std::string::npos);
+  EXPECT_NE(header.find("property float nz"), std::string::npos);
+  EXPECT_NE(header.find("property uchar red"), std::string::npos);
+  auto read = ReadCloudPly(path);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  ASSERT_EQ(read->points_.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_LT((read->points_[i] - points[i]).norm(), 1e-4 * (1.0 + points[i].norm()));
+    EXPECT_LT((read->colors_[i] - cloud->colors_[i]).norm(), 0.01);
+  }
+  // An empty cloud is a valid file and reads back empty.
+  ASSERT_TRUE(WriteCloudPly(path, PointCloud()).ok());
+  auto empty = ReadCloudPly(path);
+  ASSERT_TRUE(empty.ok()) << empty.status().ToString();
+  EXPECT_TRUE(empty->points_.empty());
+  // Garbage is kCorrupt, a missing file kNotFound.
+  std::ofstream(path) << "not a ply";
+  EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kCorrupt);
+  fs::remove(path);
+  EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace viewsphere

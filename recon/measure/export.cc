@@ -1,0 +1,337 @@
+#include "recon/measure/export.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <open3d/geometry/PointCloud.h>
+#include <open3d/geometry/TriangleMesh.h>
+#include <open3d/io/PointCloudIO.h>
+#include <open3d/io/TriangleMeshIO.h>
+
+#include "recon/measure/measure.h"
+#include "recon/sfm/session_model.h"
+
+namespace viewsphere {
+namespace fs = std::filesystem;
+namespace {
+
+nlohmann::json Matrix(const Eigen::MatrixXd& m) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < m.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+Status WriteJsonAtomic(const fs::path& path, const nlohmann::json& j) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << j.dump(2) << "\n";
+    if (!out.flush()) return Status(StatusCode::kIoError, tmp.string() + ": cannot write (disk full or read-only?)");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return Status(StatusCode::kIoError, path.string() + ": cannot replace: " + ec.message());
+  return Status::Ok();
+}
+
+// The best cloud: dense/cleaned.ply, dense/fused.ply, else the sparse points.
+StatusOr<open3d::geometry::PointCloud> BestCloud(const SessionModel& session, std::string* source) {
+  open3d::geometry::PointCloud cloud;
+  std::error_code ec;
+  for (const char* rel : {"dense/cleaned.ply", "dense/fused.ply"}) {
+    const fs::path path = fs::path(session.session_dir) / rel;
+    if (!fs::is_regular_file(path, ec)) continue;
+    if (!open3d::io::ReadPointCloud(path.string(), cloud) || cloud.points_.empty())
+      return Status(StatusCode::kCorrupt, path.string() + ": unreadable or empty point cloud; run the step that "
+                                                          "wrote it again");
+    *source = rel;
+    return cloud;
+  }
+  for (const auto& [id, point] : session.model.points3D) {
+    cloud.points_.push_back(point.xyz);
+    cloud.colors_.emplace_back(point.rgb[0] / 255.0, point.rgb[1] / 255.0, point.rgb[2] / 255.0);
+  }
+  *source = "model/points3D (sparse)";
+  return cloud;
+}
+
+StatusOr<open3d::geometry::TriangleMesh> SessionMesh(const std::string& session_dir, bool required) {
+  const fs::path path = fs::path(session_dir) / "mesh" / "mesh.ply";
+  std::error_code ec;
+  open3d::geometry::TriangleMesh mesh;
+  if (!fs::is_regular_file(path, ec)) {
+    if (!required) return mesh;
+    return Status(StatusCode::kNotFound, path.string() + ": no mesh; run `viewsphere mesh " + session_dir + "` first");
+  }
+  if (!open3d::io::ReadTriangleMesh(path.string(), mesh) || mesh.triangles_.empty())
+    return Status(StatusCode::kCorrupt, path.string() + ": unreadable or has no triangles; run `viewsphere mesh` again");
+  return mesh;
+}
+
+void TransformCloud(const ExportTransform& t, open3d::geometry::PointCloud* cloud) {
+  for (Eigen::Vector3d& p : cloud->points_) p = t.Apply(p);
+  for (Eigen::Vector3d& n : cloud->normals_) n = t.rotation * n;
+}
+
+void TransformMesh(const ExportTransform& t, open3d::geometry::TriangleMesh* mesh) {
+  for (Eigen::Vector3d& p : mesh->vertices_) p = t.Apply(p);
+  for (Eigen::Vector3d& n : mesh->vertex_normals_) n = t.rotation * n;
+  for (Eigen::Vector3d& n : mesh->triangle_normals_) n = t.rotation * n;
+}
+
+Status WriteCloud(const fs::path& path, const open3d::geometry::PointCloud& cloud) {
+  open3d::io::WritePointCloudOption option;
+  option.write_ascii = open3d::io::WritePointCloudOption::IsAscii::Binary;
+  if (!open3d::io::WritePointCloud(path.string(), cloud, option))
+    return Status(StatusCode::kIoError, path.string() + ": cannot write the point cloud");
+  return Status::Ok();
+}
+
+Status WriteMesh(const fs::path& path, const open3d::geometry::TriangleMesh& mesh) {
+  if (!open3d::io::WriteTriangleMesh(path.string(), mesh, /*write_ascii=*/false, /*compressed=*/false,
+                                     /*write_vertex_normals=*/mesh.HasVertexNormals(),
+                                     /*write_vertex_colors=*/mesh.HasVertexColors(), /*write_triangle_uvs=*/false))
+    return Status(StatusCode::kIoError, path.string() + ": cannot write the mesh");
+  return Status::Ok();
+}
+
+// nerfstudio's camera fields for one COLMAP camera (OPENCV with k1, k2, p1, p2).
+nlohmann::json NerfstudioIntrinsics(const CameraIntrinsics& intrinsics) {
+  std::vector<double> k = intrinsics.DistortionCoeffs();
+  k.resize(4, 0.0);
+  return {{"camera_model", "OPENCV"}, {"fl_x", intrinsics.fx()}, {"fl_y", intrinsics.fy()},
+          {"cx", intrinsics.cx()},    {"cy", intrinsics.cy()},   {"w", intrinsics.width},
+          {"h", intrinsics.height},   {"k1", k[0]},              {"k2", k[1]},
+          {"p1", k[2]},               {"p2", k[3]}};
+}
+
+}  // namespace
+
+const char* ExportFormatName(ExportFormat format) {
+  switch (format) {
+    case ExportFormat::kColmap: return "colmap";
+    case ExportFormat::kPly: return "ply";
+    case ExportFormat::kObj: return "obj";
+    case ExportFormat::kGltf: return "gltf";
+    case ExportFormat::kNerfstudio: return "nerfstudio";
+  }
+  return "?";
+}
+
+StatusOr<ExportFormat> ParseExportFormat(const std::string& name) {
+  for (ExportFormat f : {ExportFormat::kColmap, ExportFormat::kPly, ExportFormat::kObj, ExportFormat::kGltf,
+                         ExportFormat::kNerfstudio})
+    if (name == ExportFormatName(f)) return f;
+  return Status(StatusCode::kInvalidArgument,
+                "unknown export format '" + name + "'; use colmap, ply, obj, gltf or nerfstudio");
+}
+
+Rigid3d ExportTransform::CamFromExport(const Rigid3d& cam_from_model) const {
+  // x_cam = R_c x + t_c with x = R^T (x' - t) / s; scaling the camera frame by s keeps it rigid.
+  const Eigen::Matrix3d R = cam_from_model.rotation.toRotationMatrix() * rotation.transpose();
+  const Eigen::Vector3d t = scale * cam_from_model.translation - R * translation;
+  return Rigid3d(Eigen::Quaterniond(R), t);
+}
+
+SparseModel TransformModel(const SparseModel& model, const ExportTransform& transform) {
+  SparseModel out = model;
+  for (auto& [id, image] : out.images) image.cam_from_world = transform.CamFromExport(image.cam_from_world);
+  for (auto& [id, point] : out.points3D) {
+    point.xyz = transform.Apply(point.xyz);
+    // The reprojection error is in pixels and does not change.
+  }
+  return out;
+}
+
+Status ExportOptions::Check() const { return verify_with_colmap ? colmap.Check() : Status::Ok(); }
+
+StatusOr<ExportResult> ExportSession(const std::string& session_dir, const ExportOptions& options) {
+  VS_RETURN_IF_ERROR(options.Check());
+  auto progress = [&](const std::string& line) {
+    if (options.on_progress) options.on_progress(line);
+  };
+  StatusOr<SessionModel> session = LoadSessionModel(session_dir, 1);
+  if (!session.ok()) return session.status();
+  if (session->model.images.empty() || session->model.cameras.empty())
+    return Status(StatusCode::kFailedPrecondition,
+                  session->model_dir + ": the model has no registered images; nothing to export");
+
+  ExportResult result;
+  result.out_dir = options.out_dir.empty()
+                       ? (fs::path(session_dir) / "export" / ExportFormatName(options.format)).string()
+                       : options.out_dir;
+  if (options.metric) {
+    StatusOr<std::optional<ScaleEstimate>> scale = ReadMeasuredScale(session_dir);
+    if (!scale.ok()) return scale.status();
+    if (*scale) {
+      result.transform.scale = (*scale)->m_per_unit;
+      result.metric = true;
+      result.scale_source = (*scale)->source;
+      // A model rebuilt after the measurement has another gauge: say so.
+      std::error_code time_ec;
+      const auto measured = fs::last_write_time(fs::path(session_dir) / "measure.json", time_ec);
+      for (const char* file : {"images.bin", "images.txt"}) {
+        const auto modelled = fs::last_write_time(fs::path(session->model_dir) / file, time_ec);
+        if (!time_ec && modelled > measured)
+          result.notes.push_back("measure.json is older than the model: its scale may not fit the model any more; "
+                                 "run `viewsphere measure` again");
+      }
+    } else {
+      result.notes.push_back("no scale in " + session_dir +
+                             "/measure.json: exported in model units; run `viewsphere measure` with a scale source "
+                             "for metres");
+    }
+  }
+  if (options.object_frame) {
+    if (session->volume) {
+      // x' = s R^T (x - c)
+      result.transform.rotation = session->volume->model_from_object.transpose();
+      result.transform.translation = -result.transform.scale * (result.transform.rotation * session->volume->center);
+    } else {
+      result.notes.push_back("no object.json: the model frame is kept");
+    }
+  }
+  const ExportTransform& transform = result.transform;
+  const fs::path out(result.out_dir);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) return Status(StatusCode::kIoError, result.out_dir + ": cannot create the folder: " + ec.message());
+  auto wrote = [&](const std::string& rel) {
+    result.files.push_back(rel);
+    progress("wrote " + (out / rel).string());
+  };
+
+  switch (options.format) {
+    case ExportFormat::kColmap: {
+      const SparseModel model = TransformModel(session->model, transform);
+      VS_RETURN_IF_ERROR(WriteSparseModel(model, (out / "bin").string(), ModelFormat::kBinary));
+      for (const char* f : {"bin/cameras.bin", "bin/images.bin", "bin/points3D.bin"}) wrote(f);
+      VS_RETURN_IF_ERROR(WriteSparseModel(model, (out / "txt").string(), ModelFormat::kText));
+      for (const char* f : {"txt/cameras.txt", "txt/images.txt", "txt/points3D.txt"}) wrote(f);
+      if (options.verify_with_colmap) {
+        ColmapRunner runner(options.colmap);
+        StatusOr<ColmapRunResult> run = runner.Run({"model_analyzer", "--path", (out / "bin").string()});
+        if (!run.ok())
+          return Status(run.status().code(), "exported to " + result.out_dir + ", but the check failed: " +
+                                                 run.status().message());
+        progress("colmap model_analyzer read " + (out / "bin").string());
+      }
+      break;
+    }
+    case ExportFormat::kPly: {
+      std::string source;
+      StatusOr<open3d::geometry::PointCloud> cloud = BestCloud(*session, &source);
+      if (!cloud.ok()) return cloud.status();
+      if (cloud->points_.empty())
+        return Status(StatusCode::kFailedPrecondition,
+                      session_dir + ": no points to export (no dense cloud and an empty sparse model)");
+      TransformCloud(transform, &*cloud);
+      VS_RETURN_IF_ERROR(WriteCloud(out / "cloud.ply", *cloud));
+      wrote("cloud.ply");
+      result.notes.push_back("cloud.ply from " + source + " (" + std::to_string(cloud->points_.size()) + " points)");
+      StatusOr<open3d::geometry::TriangleMesh> mesh = SessionMesh(session_dir, false);
+      if (!mesh.ok()) return mesh.status();
+      if (!mesh->triangles_.empty()) {
+        TransformMesh(transform, &*mesh);
+        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.ply", *mesh));
+        wrote("mesh.ply");
+      } else {
+        result.notes.push_back("no mesh/mesh.ply: only the cloud was exported");
+      }
+      break;
+    }
+    case ExportFormat::kObj:
+    case ExportFormat::kGltf: {
+      StatusOr<open3d::geometry::TriangleMesh> mesh = SessionMesh(session_dir, true);
+      if (!mesh.ok()) return mesh.status();
+      TransformMesh(transform, &*mesh);
+      if (options.format == ExportFormat::kObj) {
+        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.obj", *mesh));
+        wrote("mesh.obj");
+        if (fs::is_regular_file(out / "mesh.mtl", ec)) result.files.push_back("mesh.mtl");
+      } else {
+        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.gltf", *mesh));
+        wrote("mesh.gltf");
+        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.glb", *mesh));
+        wrote("mesh.glb");
+      }
+      break;
+    }
+    case ExportFormat::kNerfstudio: {
+      const fs::path images_dir = out / "images";
+      fs::create_directories(images_dir, ec);
+      if (ec) return Status(StatusCode::kIoError, images_dir.string() + ": cannot create: " + ec.message());
+      nlohmann::json j;
+      const bool single_camera = session->model.cameras.size() == 1;
+      if (single_camera) j = NerfstudioIntrinsics(session->model.cameras.begin()->second.intrinsics);
+      j["frames"] = nlohmann::json::array();
+      Eigen::Matrix4d gl_from_cv = Eigen::Matrix4d::Identity();
+      gl_from_cv(1, 1) = -1.0;
+      gl_from_cv(2, 2) = -1.0;
+      size_t done = 0;
+      for (const auto& [id, image] : session->model.images) {
+        const fs::path source = fs::absolute(session->image_paths.at(id));
+        const fs::path target = images_dir / image.name;
+        fs::create_directories(target.parent_path(), ec);
+        fs::remove(target, ec);
+        ec.clear();
+        if (options.link_images)
+          fs::create_symlink(source, target, ec);
+        else
+          fs::copy_file(source, target, fs::copy_options::overwrite_existing, ec);
+        if (ec)
+          return Status(StatusCode::kIoError, target.string() + ": cannot " +
+                                                  (options.link_images ? "link" : "copy") + " " + source.string() +
+                                                  ": " + ec.message());
+        const Rigid3d cam_from_export = transform.CamFromExport(image.cam_from_world);
+        Eigen::Matrix4d export_from_cam = Eigen::Matrix4d::Identity();
+        const Rigid3d inv = cam_from_export.Inverse();
+        export_from_cam.topLeftCorner<3, 3>() = inv.rotation.toRotationMatrix();
+        export_from_cam.topRightCorner<3, 1>() = inv.translation;
+        // OpenCV camera axes (y down, z forward) -> OpenGL (y up, z back).
+        const Eigen::Matrix4d c2w = export_from_cam * gl_from_cv;
+        nlohmann::json frame = {{"file_path", "images/" + image.name}, {"transform_matrix", Matrix(c2w)},
+                                {"colmap_im_id", id}};
+        if (!single_camera) frame.update(NerfstudioIntrinsics(session->model.cameras.at(image.camera_id).intrinsics));
+        j["frames"].push_back(frame);
+        if (++done % 10 == 0 || done == session->model.images.size())
+          progress("images: " + std::to_string(done) + "/" + std::to_string(session->model.images.size()));
+      }
+      open3d::geometry::PointCloud sparse;
+      for (const auto& [pid, point] : session->model.points3D) {
+        sparse.points_.push_back(transform.Apply(point.xyz));
+        sparse.colors_.emplace_back(point.rgb[0] / 255.0, point.rgb[1] / 255.0, point.rgb[2] / 255.0);
+      }
+      if (!sparse.points_.empty()) {
+        VS_RETURN_IF_ERROR(WriteCloud(out / "sparse_pc.ply", sparse));
+        wrote("sparse_pc.ply");
+        j["ply_file_path"] = "sparse_pc.ply";
+      }
+      VS_RETURN_IF_ERROR(WriteJsonAtomic(out / "transforms.json", j));
+      wrote("transforms.json");
+      break;
+    }
+  }
+
+  nlohmann::json info = {{"format", ExportFormatName(options.format)},
+                         {"session", session_dir},
+                         {"metric", result.metric},
+                         {"units", result.metric ? "metres" : "model units"},
+                         {"scale_source", result.scale_source},
+                         {"export_from_model", {{"scale", transform.scale},
+                                                {"rotation", Matrix(transform.rotation)},
+                                                {"translation", {transform.translation.x(), transform.translation.y(),
+                                                                 transform.translation.z()}}}},
+                         {"files", result.files},
+                         {"notes", result.notes}};
+  VS_RETURN_IF_ERROR(WriteJsonAtomic(out / "export.json", info));
+  return result;
+}
+
+}  // namespace viewsphere

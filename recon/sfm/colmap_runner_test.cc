@@ -1,0 +1,256 @@
+#include "recon/sfm/colmap_runner.h"
+
+#include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+namespace viewsphere {
+namespace {
+
+// Puts fake `colmap` scripts first on PATH (the runner itself never uses a
+// shell; the fakes are scripts for brevity) and restores the environment.
+class FakeColmapTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char pattern[] = "/tmp/vs_fake_colmap_XXXXXX";
+    ASSERT_NE(mkdtemp(pattern), nullptr);
+    dir_ = pattern;
+    std::filesystem::create_directory(dir_ + "/bin");
+    const char* path = std::getenv("PATH");
+    old_path_ = path ? path : "";
+    const char* env = std::getenv("VIEWSPHERE_COLMAP");
+    if (env) old_env_ = env;
+    unsetenv("VIEWSPHERE_COLMAP");
+    setenv("PATH", (dir_ + "/bin:" + old_path_).c_str(), 1);
+  }
+  void TearDown() override {
+    setenv("PATH", old_path_.c_str(), 1);
+    if (old_env_)
+      setenv("VIEWSPHERE_COLMAP", old_env_->c_str(), 1);
+    else
+      unsetenv("VIEWSPHERE_COLMAP");
+    std::filesystem::remove_all(dir_);
+  }
+  void WriteScript(const std::string& path, const std::string& body) {
+    std::ofstream(path) << "#!/bin/sh\n" << body << "\n";
+    ::chmod(path.c_str(), 0755);
+  }
+  void WriteFakeColmap(const std::string& body) { WriteScript(dir_ + "/bin/colmap", body); }
+  ColmapRunnerOptions Options() {
+    ColmapRunnerOptions options;
+    options.log_dir = dir_ + "/logs";
+    return options;
+  }
+
+  std::string dir_;
+  std::string old_path_;
+  std::optional<std::string> old_env_;
+};
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST_F(FakeColmapTest, NonZeroExitIsInternalWithCommandAndLogTail) {
+  WriteFakeColmap(
+      "i=1; while [ $i -le 30 ]; do echo \"progress line $i\"; i=$((i+1)); done\n"
+      "echo 'F1212 database.cc:123] Check failed: bad database' >&2\nexit 3");
+  ColmapRunnerOptions options = Options();
+  int lines = 0;
+  options.on_line = [&](const std::string&) { ++lines; };
+  ColmapRunner runner(options);
+  StatusOr<ColmapRunResult> result = runner.Run({"feature_extractor", "--database_path", "/x/db.db"});
+  ASSERT_FALSE(result.ok());
+  const Status& status = result.status();
+  EXPECT_EQ(status.code(), StatusCode::kInternal);
+  EXPECT_NE(status.message().find("colmap feature_extractor failed with exit code 3"), std::string::npos)
+      << status.message();
+  EXPECT_NE(status.message().find("--database_path /x/db.db"), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("Check failed: bad database"), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("progress line 30"), std::string::npos);
+  EXPECT_EQ(status.message().find("progress line 3\n"), std::string::npos);  // only the last lines
+  EXPECT_EQ(lines, 31);
+  // The whole output is in the call's log file.
+  std::vector<std::filesystem::path> logs;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_ + "/logs")) logs.push_back(entry.path());
+  ASSERT_EQ(logs.size(), 1u);
+  EXPECT_NE(status.message().find(logs[0].string()), std::string::npos);
+  const std::string log = ReadFile(logs[0]);
+  EXPECT_NE(log.find("progress line 1\n"), std::string::npos);
+  EXPECT_NE(log.find("bad database"), std::string::npos);
+  EXPECT_NE(log.find("exit code 3"), std::string::npos);
+}
+
+TEST_F(FakeColmapTest, TimeoutStopsTheProcessGroupQuickly) {
+  WriteFakeColmap("sleep 30 &\necho $! > " + dir_ + "/child.pid\necho started\nwait");
+  ColmapRunnerOptions options = Options();
+  options.timeout = std::chrono::seconds(1);
+  ColmapRunner runner(options);
+  const auto start = std::chrono::steady_clock::now();
+  StatusOr<ColmapRunResult> result = runner.Run({"mapper", "--database_path", "db.db"});
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kTimeout);
+  EXPECT_NE(result.status().message().find("colmap mapper did not finish within 1.0 s"), std::string::npos)
+      << result.status().message();
+  EXPECT_GE(elapsed, 1.0);
+  EXPECT_LT(elapsed, 3.0);
+  // What it started went with it.
+  const pid_t child = std::stoi(ReadFile(dir_ + "/child.pid"));
+  // Gone, or a zombie waiting for whoever adopted it to reap it.
+  auto gone_or_zombie = [child] {
+    std::ifstream stat("/proc/" + std::to_string(child) + "/stat");
+    std::string pid, comm, state;
+    if (!(stat >> pid >> comm >> state)) return true;
+    return state == "Z";
+  };
+  bool gone = false;
+  for (int i = 0; i < 50 && !gone; ++i) {
+    gone = gone_or_zombie();
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(gone) << "sleep " << child << " survived";
+}
+
+TEST_F(FakeColmapTest, IgnoredSigtermIsFollowedBySigkill) {
+  WriteFakeColmap("trap '' TERM\necho ignoring\nwhile true; do sleep 0.1; done");
+  ColmapRunnerOptions options = Options();
+  options.timeout = std::chrono::milliseconds(500);
+  options.kill_grace = std::chrono::milliseconds(500);
+  ColmapRunner runner(options);
+  const auto start = std::chrono::steady_clock::now();
+  StatusOr<ColmapRunResult> result = runner.Run({"bundle_adjuster"});
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(result.status().code(), StatusCode::kTimeout);
+  EXPECT_LT(elapsed, 3.0);
+}
+
+TEST_F(FakeColmapTest, CrashIsNamedBySignal) {
+  WriteFakeColmap("echo 'about to crash'\nkill -SEGV $$");
+  ColmapRunner runner(Options());
+  StatusOr<ColmapRunResult> result = runner.Run({"poisson_mesher"});
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kInternal);
+  EXPECT_NE(result.status().message().find("colmap poisson_mesher was killed by signal 11 (Segmentation fault)"),
+            std::string::npos)
+      << result.status().message();
+  EXPECT_NE(result.status().message().find("about to crash"), std::string::npos);
+}
+
+TEST_F(FakeColmapTest, MissingBinaryIsUnavailable) {
+  setenv("PATH", (dir_ + "/bin").c_str(), 1);  // holds no colmap
+  ColmapRunner runner(Options());
+  StatusOr<ColmapRunResult> result = runner.Run({"feature_extractor"});
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kUnavailable);
+  EXPECT_EQ(result.status().message(),
+            "colmap not found on PATH: install Debian's colmap package (scripts/setup.sh) or set VIEWSPHERE_COLMAP");
+  setenv("VIEWSPHERE_COLMAP", (dir_ + "/no/such/colmap").c_str(), 1);
+  result = runner.Run({"feature_extractor"});
+  EXPECT_EQ(result.status().code(), StatusCode::kUnavailable);
+  EXPECT_NE(result.status().message().find("VIEWSPHERE_COLMAP=" + dir_ + "/no/such/colmap"), std::string::npos);
+  // A file that is there but not executable.
+  std::ofstream(dir_ + "/bin/colmap") << "not a program";
+  unsetenv("VIEWSPHERE_COLMAP");
+  EXPECT_EQ(runner.Run({"mapper"}).status().code(), StatusCode::kUnavailable);
+}
+
+TEST_F(FakeColmapTest, ArgumentsReachColmapVerbatimAndWallTimeIsMeasured) {
+  // VIEWSPHERE_COLMAP wins over PATH; no shell ever sees the arguments.
+  WriteFakeColmap("echo wrong binary; exit 1");
+  const std::string echo = dir_ + "/echo_args";
+  WriteScript(echo, "sleep 0.3\nfor a in \"$@\"; do echo \"[$a]\"; done");
+  setenv("VIEWSPHERE_COLMAP", echo.c_str(), 1);
+  ColmapRunner runner(Options());
+  StatusOr<std::string> binary = runner.ResolveBinary();
+  ASSERT_TRUE(binary.ok());
+  EXPECT_EQ(*binary, echo);
+  StatusOr<ColmapRunResult> result = runner.Run({"model_analyzer", "a b;echo pwned", "$HOME", "'quoted'", ""});
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_EQ(result->exit_code, 0);
+  EXPECT_EQ(result->tail, (std::vector<std::string>{"[model_analyzer]", "[a b;echo pwned]", "[$HOME]", "['quoted']",
+                                                    "[]"}));
+  EXPECT_EQ(result->argv.front(), echo);
+  EXPECT_EQ(result->argv.size(), 6u);
+  EXPECT_GE(result->wall_s, 0.3);
+  EXPECT_LT(result->wall_s, 5.0);
+  EXPECT_TRUE(std::filesystem::exists(result->log_path));
+  // An explicit binary wins over both.
+  ColmapRunnerOptions explicit_binary = Options();
+  explicit_binary.binary = dir_ + "/bin/colmap";
+  EXPECT_EQ(ColmapRunner(explicit_binary).Run({"mapper"}).status().code(), StatusCode::kInternal);
+}
+
+TEST_F(FakeColmapTest, TailKeepsTheLastLinesOnly) {
+  WriteFakeColmap("i=1; while [ $i -le 100 ]; do echo \"line $i\"; i=$((i+1)); done");
+  ColmapRunnerOptions options = Options();
+  options.tail_lines = 3;
+  options.log_dir.clear();
+  StatusOr<ColmapRunResult> result = ColmapRunner(options).Run({"mapper"});
+  ASSERT_TRUE(result.ok());
+  EXPECT_EQ(result->tail, (std::vector<std::string>{"line 98", "line 99", "line 100"}));
+  EXPECT_TRUE(result->log_path.empty());
+}
+
+TEST(ColmapCommandsTest, BuildersPassCpuFlagsAndKnownIntrinsics) {
+  FeatureExtractionOptions extraction;
+  extraction.database_path = "/s/db.db";
+  extraction.image_path = "/s/images";
+  CameraIntrinsics camera;
+  camera.model = "PINHOLE";
+  camera.width = 640;
+  camera.height = 480;
+  camera.params = {520.123, 520.123, 320, 240};
+  extraction.camera = camera;
+  extraction.existing_camera_id = 2;
+  const std::vector<std::string> args = FeatureExtractorArgs(extraction);
+  EXPECT_EQ(args[0], "feature_extractor");
+  auto value_of = [&](const std::vector<std::string>& a, const std::string& flag) -> std::string {
+    auto it = std::find(a.begin(), a.end(), flag);
+    return it == a.end() || it + 1 == a.end() ? "<missing>" : *(it + 1);
+  };
+  EXPECT_EQ(value_of(args, "--database_path"), "/s/db.db");
+  EXPECT_EQ(value_of(args, "--image_path"), "/s/images");
+  EXPECT_EQ(value_of(args, "--SiftExtraction.use_gpu"), "0");
+  EXPECT_EQ(value_of(args, "--ImageReader.single_camera"), "1");
+  EXPECT_EQ(value_of(args, "--ImageReader.camera_model"), "PINHOLE");
+  EXPECT_EQ(value_of(args, "--ImageReader.camera_params"), "520.123,520.123,320,240");
+  EXPECT_EQ(value_of(args, "--ImageReader.existing_camera_id"), "2");
+  EXPECT_EQ(value_of(args, "--image_list_path"), "<missing>");
+
+  ExhaustiveMatchingOptions matching;
+  matching.database_path = "/s/db.db";
+  const std::vector<std::string> match_args = ExhaustiveMatcherArgs(matching);
+  EXPECT_EQ(match_args[0], "exhaustive_matcher");
+  EXPECT_EQ(value_of(match_args, "--database_path"), "/s/db.db");
+  EXPECT_EQ(value_of(match_args, "--SiftMatching.use_gpu"), "0");
+
+  PairMatchingOptions pairs;
+  pairs.database_path = "/s/db.db";
+  pairs.pairs_path = "/s/pairs.txt";
+  const std::vector<std::string> pair_args = MatchesImporterArgs(pairs);
+  EXPECT_EQ(value_of(pair_args, "--match_list_path"), "/s/pairs.txt");
+  EXPECT_EQ(value_of(pair_args, "--match_type"), "pairs");
+  EXPECT_EQ(value_of(pair_args, "--SiftMatching.use_gpu"), "0");
+
+  FeatureExtractionOptions bad = extraction;
+  bad.camera->params.pop_back();
+  EXPECT_FALSE(bad.Check().ok());
+  EXPECT_EQ(CommandLineText({"colmap", "a b", "c"}), "colmap 'a b' c");
+}
+
+}  // namespace
+}  // namespace viewsphere

@@ -1,0 +1,39 @@
+// The viewsphere subcommands. Each Add*Command adds one subcommand to `app`,
+// binding an Options struct of a lower layer, and stores its exit code in
+// `context` when it runs.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include "capture/source_registry.h"
+#include "ui/session/session_loop.h"
+
+namespace viewsphere {
+
+struct CommandContext {
+  SourceRegistry registry;  // every frame-source backend built in
+  int exit_code = 0;
+};
+
+void AddCamerasCommand(CLI::App* app, CommandContext* context);
+void AddRecordCommand(CLI::App* app, CommandContext* context);
+void AddSessionCommand(CLI::App* app, CommandContext* context);
+void AddCalibrateCommand(CLI::App* app, CommandContext* context);
+void AddBenchCommand(CLI::App* app, CommandContext* context);
+void AddReplayCommand(CLI::App* app, CommandContext* context);
+void AddCaptureCommand(CLI::App* app, CommandContext* context);
+void AddResumeCommand(CLI::App* app, CommandContext* context);
+void AddDemoCommand(CLI::App* app, CommandContext* context);
+void AddDenseCommand(CLI::App* app, CommandContext* context);
+void AddCleanCommand(CLI::App* app, CommandContext* context);
+void AddMeshCommand(CLI::App* app, CommandContext* context);
+void AddMeasureCommand(CLI::App* app, CommandContext* context);
+void AddExportCommand(CLI::App* app, CommandContext* context);
+
+// `viewsphere resume` of a demo session (cmd_demo.cc).
+int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);
+
+// Prints "viewsphere: <message>" to stderr and returns the exit code for it.
+int ReportError(const Status& status);
+
+}  // namespace viewsphere

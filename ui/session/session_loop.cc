@@ -1,0 +1,246 @@
+#include "ui/session/session_loop.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+namespace viewsphere {
+namespace fs = std::filesystem;
+namespace {
+
+std::string Fixed(double value, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof(text), "%.*f", digits, value);
+  return text;
+}
+
+ShotStatus ToShotStatus(ShotState state) {
+  switch (state) {
+    case ShotState::kRegistered: return ShotStatus::kRegistered;
+    case ShotState::kRejected: return ShotStatus::kRejected;
+    case ShotState::kFailed: return ShotStatus::kFailed;
+    case ShotState::kWaiting: return ShotStatus::kCaptured;
+  }
+  return ShotStatus::kCaptured;
+}
+
+// Intrinsics from a calibration, the user or the device are trusted and kept
+// fixed; EXIF and guesses are priors the engine refines.
+bool Trusted(const CameraIntrinsics& intrinsics) {
+  return intrinsics.source == "user" || intrinsics.source == "calibration" || intrinsics.source == "genicam" ||
+         intrinsics.source == "synthetic";
+}
+
+}  // namespace
+
+nlohmann::json HintJson(const Hint& hint) {
+  nlohmann::json j = {{"kind", HintKindName(hint.kind)}, {"message", hint.message}};
+  if (hint.has_target) {
+    j["azimuth_deg"] = std::round(hint.target.azimuth_deg * 10.0) / 10.0;
+    j["elevation_deg"] = std::round(hint.target.elevation_deg * 10.0) / 10.0;
+    j["distance"] = std::round(hint.target.distance * 1000.0) / 1000.0;
+  } else {
+    j["azimuth_deg"] = nullptr;
+    j["elevation_deg"] = nullptr;
+    j["distance"] = nullptr;
+    if (hint.kind == HintKind::kStart) j["azimuth_step_deg"] = hint.azimuth_step_deg;
+  }
+  return j;
+}
+
+nlohmann::json ShotOutcomeJson(const ShotOutcome& outcome) {
+  const char* status = ShotStateName(outcome.state);
+  nlohmann::json j = {{"shot", outcome.shot},
+                      {"file", outcome.name},
+                      {"status", status},
+                      {"reason", outcome.reason.empty() ? nlohmann::json(nullptr) : nlohmann::json(outcome.reason)},
+                      {"triage", nullptr},
+                      {"hint", HintJson(outcome.next_hint)},
+                      {"latency_ms", std::round(outcome.latency_ms * 10.0) / 10.0}};
+  if (outcome.triage == FailureReason::kFarDistance) j["triage"] = "far";
+  if (outcome.triage == FailureReason::kLackOfGeometry) j["triage"] = "geometry";
+  j["taken_for"] = HintJson(outcome.hint);
+  j["registered_total"] = outcome.num_registered;
+  j["partners"] = outcome.partners.size();
+  j["inliers"] = outcome.stats.best_inlier_matches;
+  j["correspondences_2d3d"] = outcome.stats.correspondences_2d3d;
+  j["pose_inliers"] = outcome.stats.pose_inliers;
+  if (!outcome.also_registered.empty()) j["also_registered"] = outcome.also_registered;
+  nlohmann::json findings = nlohmann::json::array();
+  for (const ExaminationResult::Finding& finding : outcome.examination.findings)
+    findings.push_back(ExaminationFindingName(finding.kind));
+  if (!findings.empty()) j["findings"] = findings;
+  return j;
+}
+
+std::string DescribeHint(const Hint& hint) {
+  std::string line = std::string("next: ") + HintKindName(hint.kind);
+  if (hint.has_target)
+    line += " (azimuth " + Fixed(hint.target.azimuth_deg, 0) + "°, elevation " + Fixed(hint.target.elevation_deg, 0) +
+            "°, distance " + Fixed(hint.target.distance, 1) + " object radii)";
+  return line + ": " + hint.message;
+}
+
+std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& options) {
+  if (!report.has_frame) return "coverage: no object frame yet (" + report.frame_status.message() + ")";
+  int reachable = 0, covered = 0;
+  std::string bars;
+  for (const FaceCertainty& face : report.faces) {
+    if (!face.reachable) {
+      bars += ' ';
+      continue;
+    }
+    ++reachable;
+    covered += face.certainty >= options.certain_threshold ? 1 : 0;
+    // One glyph per face: . under a third, o under the threshold, # covered.
+    bars += face.certainty >= options.certain_threshold ? '#' : (face.certainty >= options.certain_threshold / 3 ? 'o' : '.');
+  }
+  return "coverage: " + std::to_string(covered) + "/" + std::to_string(reachable) + " reachable faces covered [" +
+         bars + "], ring " + (report.ring.complete ? "closed" : "open (widest gap " + Fixed(report.ring.max_gap_deg, 0) + "°)");
+}
+
+Status SessionLoopOptions::Check() const {
+  if (!(colmap_timeout_s > 0.0)) return Status(StatusCode::kInvalidArgument, "--colmap-timeout must be > 0 seconds");
+  // The engine's workspace is set by SessionLoop::Start; the rest is checked by CaptureLoop::Begin.
+  return loop.guidance.Check();
+}
+
+SessionLoop::SessionLoop(std::string session_dir, SessionLoopOptions options)
+    : session_dir_(std::move(session_dir)), options_(std::move(options)) {}
+
+void SessionLoop::Print(const std::string& line) const {
+  if (options_.quiet) return;
+  std::fprintf(stdout, "%s\n", line.c_str());
+  std::fflush(stdout);
+}
+
+Status SessionLoop::Start(const SessionHeader& header) {
+  VS_RETURN_IF_ERROR(options_.Check());
+  CaptureLoopOptions loop_options = options_.loop;
+  loop_options.sfm.workspace_dir = (fs::path(session_dir_) / "sfm").string();
+  loop_options.sfm.colmap.timeout = std::chrono::milliseconds(static_cast<int64_t>(options_.colmap_timeout_s * 1000.0));
+  if (!loop_options.sfm.known_intrinsics && header.intrinsics && Trusted(*header.intrinsics))
+    loop_options.sfm.known_intrinsics = header.intrinsics;
+  std::error_code ec;
+  fs::remove_all(loop_options.sfm.workspace_dir, ec);
+  if (ec)
+    return Status(StatusCode::kIoError, loop_options.sfm.workspace_dir + ": cannot clear the old SfM workspace: " +
+                                            ec.message());
+  loop_ = std::make_unique<CaptureLoop>(loop_options);
+  VS_RETURN_IF_ERROR(loop_->Begin());
+  if (!options_.json) Print(DescribeHint(loop_->hint()));
+  return Status::Ok();
+}
+
+std::string SessionLoop::NameOf(const ShotRecord& shot) const {
+  return shot.source_name.empty() ? fs::path(shot.file).filename().string() : shot.source_name;
+}
+
+std::string SessionLoop::PathOf(const ShotRecord& shot) const {
+  std::error_code ec;
+  if (!options_.originals_dir.empty() && !shot.source_name.empty()) {
+    const fs::path original = fs::path(options_.originals_dir) / shot.source_name;
+    if (fs::is_regular_file(original, ec)) return original.string();
+  }
+  return (fs::path(session_dir_) / shot.file).string();
+}
+
+Status SessionLoop::Process(SessionStore* store, const ShotRecord& shot) {
+  VS_CHECK(loop_ != nullptr);
+  return Record(store, shot, loop_->ProcessShot(PathOf(shot), NameOf(shot)));
+}
+
+Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& result) {
+  ++shots_processed_;
+  ShotOutcome outcome;
+  if (result.ok()) {
+    outcome = *result;
+  } else {
+    // A shot the engine cannot read is a failed shot, not the end of the session.
+    const StatusCode code = result.status().code();
+    if (code != StatusCode::kCorrupt && code != StatusCode::kInvalidArgument && code != StatusCode::kNotFound)
+      return result.status();
+    outcome.shot = shots_processed_;
+    outcome.name = NameOf(shot);
+    outcome.file = PathOf(shot);
+    outcome.state = ShotState::kFailed;
+    outcome.reason = result.status().message();
+    outcome.hint = outcome.next_hint = loop_->hint();
+    outcome.num_registered = loop_->NumRegistered();
+  }
+  latencies_ms_.push_back(outcome.latency_ms);
+  if (outcome.state == ShotState::kFailed)
+    ++failed_by_triage_[outcome.triage ? FailureReasonName(*outcome.triage) : "unreadable"];
+  if (outcome.state == ShotState::kRejected)
+    for (const ExaminationResult::Finding& finding : outcome.examination.findings)
+      ++rejected_by_finding_[ExaminationFindingName(finding.kind)];
+  if (store != nullptr) {
+    const ShotStatus status = ToShotStatus(outcome.state);
+    if (status != shot.status || outcome.reason != shot.reason)
+      VS_RETURN_IF_ERROR(store->UpdateShotStatus(shot.id, status, outcome.reason));
+    for (const std::string& name : outcome.also_registered)
+      for (const ShotRecord& earlier : store->shots())
+        if (NameOf(earlier) == name && earlier.status != ShotStatus::kRegistered)
+          VS_RETURN_IF_ERROR(store->UpdateShotStatus(earlier.id, ShotStatus::kRegistered, ""));
+  }
+  if (options_.json) {
+    Print(ShotOutcomeJson(outcome).dump());
+    return Status::Ok();
+  }
+  std::string line = "shot " + std::to_string(outcome.shot) + " " + outcome.name + ": " + ShotStateName(outcome.state);
+  if (outcome.state == ShotState::kRegistered)
+    line += " (" + std::to_string(outcome.stats.pose_inliers > 0 ? outcome.stats.pose_inliers : outcome.stats.best_inlier_matches) +
+            " inliers, " + std::to_string(outcome.num_registered) + " in the model)";
+  if (outcome.triage) line += std::string(" [") + FailureReasonName(*outcome.triage) + "]";
+  if (!outcome.reason.empty()) line += " — " + outcome.reason;
+  line += " (" + Fixed(outcome.latency_ms / 1000.0, 2) + " s)";
+  Print(line);
+  Print("  " + DescribeHint(outcome.next_hint));
+  Print("  " + DescribeCoverage(loop_->report(), options_.loop.guidance.hints));
+  return Status::Ok();
+}
+
+Status SessionLoop::CatchUp(SessionStore* store) {
+  const std::vector<ShotRecord> shots = store->shots();  // copy: Record() updates the store
+  if (!shots.empty() && !options_.json)
+    Print("resuming: re-running the SfM over the " + std::to_string(shots.size()) + " saved shots");
+  for (const ShotRecord& shot : shots) VS_RETURN_IF_ERROR(Process(store, shot));
+  return Status::Ok();
+}
+
+Status SessionLoop::Finish(SessionStore* store) {
+  if (!loop_) return Status(StatusCode::kFailedPrecondition, session_dir_ + ": no shot was processed; nothing to write");
+  const std::string model_dir = (fs::path(session_dir_) / "model").string();
+  if (!options_.json) Print("final adjustment and model ...");
+  Status finished = loop_->Finish(model_dir);
+  for (const ShotOutcome& outcome : loop_->retried()) {
+    if (store != nullptr)
+      for (const ShotRecord& shot : store->shots())
+        if (NameOf(shot) == outcome.name) VS_RETURN_IF_ERROR(store->UpdateShotStatus(shot.id, ShotStatus::kRegistered, ""));
+    if (options_.json) {
+      nlohmann::json j = ShotOutcomeJson(outcome);
+      j["retry"] = true;
+      Print(j.dump());
+    } else {
+      Print("retry: shot " + std::to_string(outcome.shot) + " " + outcome.name + " registered against the final model");
+    }
+  }
+  const GuidanceReport& report = loop_->report();
+  if (options_.json) {
+    nlohmann::json summary = {{"shots", loop_->NumShots()},
+                              {"registered", loop_->NumRegistered()},
+                              {"complete", loop_->Complete()},
+                              {"model", loop_->NumRegistered() >= 2 ? nlohmann::json(model_dir) : nlohmann::json(nullptr)}};
+    if (!finished.ok()) summary["error"] = finished.ToString();
+    Print(nlohmann::json({{"summary", summary}}).dump());
+  } else {
+    Print(DescribeCoverage(report, options_.loop.guidance.hints));
+    Print(std::to_string(loop_->NumRegistered()) + " of " + std::to_string(loop_->NumShots()) + " shots registered; " +
+          (loop_->Complete() ? "the object is completely covered" : report.verdict.message));
+    if (finished.ok()) Print("model: " + model_dir);
+  }
+  return finished;
+}
+
+}  // namespace viewsphere
