@@ -83,18 +83,12 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // figures survive a crash in a later step
 
   const std::string dir = (std::filesystem::temp_directory_path() / ("vs_bench_cleanup_" + std::to_string(::getpid()))).string();
-  const vs::SyntheticWorld world{vs::SyntheticSceneOptions()};
-  auto renderer = vs::Renderer::Create();
-  if (!renderer.ok()) return std::fprintf(stderr, "%s\n", renderer.status().ToString().c_str()), 1;
-  vs::SyntheticSessionOptions session_options;
-  session_options.width = 640;
-  session_options.height = 480;
-  session_options.focal_px = 560.0;
-  session_options.ring_views = 12;
-  session_options.upper_views = 6;
-  session_options.sparse_samples = 500;
-  auto truth = vs::MakeSyntheticSession(dir, world, renderer->get(), session_options);
-  if (!truth.ok()) return std::fprintf(stderr, "%s\n", truth.status().ToString().c_str()), 1;
+  vs::SyntheticSessionOptions session_options = vs::SmallSessionOptions(640, 480, 560.0, 12, 6, 500);
+  session_options.render.msaa_samples = vs::RenderOptions().msaa_samples;  // as before: figures stay comparable
+  auto made = vs::MakeDefaultSyntheticSession(dir, session_options);
+  if (!made.ok()) return std::fprintf(stderr, "%s\n", made.status().ToString().c_str()), 1;
+  const vs::SyntheticWorld& world = *made->world;
+  const vs::SyntheticSessionTruth* truth = &made->truth;
   auto session = vs::LoadSessionModel(dir, 2);
   if (!session.ok() || !session->volume) return std::fprintf(stderr, "cannot load the session\n"), 1;
   const double scale = truth->model_from_world.scale;

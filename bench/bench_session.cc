@@ -24,6 +24,7 @@
 
 #include "capture/exif.h"
 #include "capture/session_store.h"
+#include "capture/stats.h"
 
 namespace {
 
@@ -46,9 +47,8 @@ double ThreadCpuMs() {
 
 // Median and 90th percentile of `samples` (ms).
 void Report(const char* what, std::vector<double> samples) {
-  std::sort(samples.begin(), samples.end());
-  const double median = samples[samples.size() / 2];
-  const double p90 = samples[std::min(samples.size() - 1, samples.size() * 9 / 10)];
+  const double median = viewsphere::Median(samples);
+  const double p90 = viewsphere::Quantile(samples, 0.9);
   std::printf("%-38s median %7.2f ms   p90 %7.2f ms   (n=%zu)\n", what, median, p90, samples.size());
 }
 

@@ -10,16 +10,14 @@
 #include <string>
 #include <vector>
 
+#include "capture/stats.h"
+
 namespace viewsphere::bench {
 
-// Linear interpolation between the order statistics; 0 for no values.
+// viewsphere::Quantile (linear interpolation between the order statistics),
+// but 0 for no values: the tables print 0 for a figure without samples.
 inline double Percentile(std::vector<double> values, double q) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const double pos = q * static_cast<double>(values.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(values.size() - 1, lo + 1);
-  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
+  return values.empty() ? 0.0 : Quantile(std::move(values), q);
 }
 
 // Least-squares slope of y over x.

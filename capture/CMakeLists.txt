@@ -8,6 +8,9 @@ add_library(viewsphere_capture STATIC
   frame_queue.cc
   source_registry.cc
   memory.cc
+  uri.cc
+  image_header.cc
+  stats.cc
 )
 target_include_directories(viewsphere_capture PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(viewsphere_capture
@@ -23,7 +26,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/session.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/intrinsics.cmake)
 
 viewsphere_add_test(capture_core_test
-  SOURCES frame_source_test.cc frame_queue_test.cc exif_test.cc
+  SOURCES frame_source_test.cc frame_queue_test.cc exif_test.cc stats_test.cc
+    uri_test.cc image_header_test.cc
   LIBS viewsphere_capture)
 # Allocator settings in a process of their own (they are process-wide).
 viewsphere_add_test(memory_test

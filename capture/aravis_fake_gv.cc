@@ -18,8 +18,8 @@ namespace viewsphere {
 
 namespace {
 
-constexpr const char* kFakeTool = "arv-fake-gv-camera-0.8";
-constexpr const char* kLockPath = "/tmp/viewsphere-aravis-fake-gv.lock";
+constexpr const char* kFakeTool = FakeGvCamera::kTool;
+constexpr const char* kLockPath = FakeGvCamera::kLockPath;
 
 void KillAndReap(pid_t pid) {
   if (pid <= 0) return;

@@ -38,6 +38,11 @@ class FakeGvCamera {
   // Aravis device id, as `arv-tool-0.8` lists it.
   std::string device_id() const { return "Aravis-Fake-" + serial_; }
   static constexpr const char* kAddress = "127.0.0.1";
+  // The fake's executable, and the lock file every user of the loopback fake
+  // holds (flock LOCK_EX) while its fake runs: a test that starts the tool
+  // itself (e.g. next to a child `viewsphere cameras`) takes the same lock.
+  static constexpr const char* kTool = "arv-fake-gv-camera-0.8";
+  static constexpr const char* kLockPath = "/tmp/viewsphere-aravis-fake-gv.lock";
 
  private:
   FakeGvCamera(int lock_fd, pid_t pid, std::string serial)

@@ -2,15 +2,18 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <optional>
+#include <string_view>
 #include <utility>
 
 #include <arv.h>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/source_registry.h"
+#include "capture/uri.h"
 
 namespace viewsphere {
 
@@ -101,12 +104,6 @@ int64_t ClampToGrid(int64_t value, int64_t min, int64_t max, int64_t increment) 
   return value;
 }
 
-bool ParseInt(const std::string& text, int* value) {
-  const char* end = text.data() + text.size();
-  auto [ptr, ec] = std::from_chars(text.data(), end, *value);
-  return ec == std::errc() && ptr == end;
-}
-
 std::string Join(const std::vector<std::string>& parts, const char* separator) {
   std::string out;
   for (const std::string& p : parts) out += (out.empty() ? "" : separator) + p;
@@ -180,10 +177,147 @@ std::optional<bool> AsBool(const ControlValue& value) {
 
 constexpr const char* kWhiteBalanceAutoFeature = "BalanceWhiteAuto";  // SFNC
 
+// An IPv4 address and prefix length: 32 for one address, less for a subnet.
+struct Ipv4Range {
+  uint32_t address = 0;
+  int prefix = 32;
+  bool Contains(uint32_t other) const { return prefix == 0 || ((address ^ other) >> (32 - prefix)) == 0; }
+};
+
+// Dotted quad "a.b.c.d": four decimal numbers 0..255 of 1-3 digits, nothing else.
+std::optional<uint32_t> ParseIpv4(std::string_view text) {
+  uint32_t value = 0;
+  for (int part = 0; part < 4; ++part) {
+    if (part > 0) {
+      if (text.empty() || text.front() != '.') return std::nullopt;
+      text.remove_prefix(1);
+    }
+    size_t digits = 0;
+    uint32_t number = 0;
+    while (digits < text.size() && digits < 4 && text[digits] >= '0' && text[digits] <= '9')
+      number = number * 10 + static_cast<uint32_t>(text[digits++] - '0');
+    if (digits == 0 || digits > 3 || number > 255) return std::nullopt;
+    text.remove_prefix(digits);
+    value = (value << 8) | number;
+  }
+  if (!text.empty()) return std::nullopt;
+  return value;
+}
+
+// "192.168.1.20" or "192.168.1.0/24" (prefix 0..32).
+std::optional<Ipv4Range> ParseIpv4Range(std::string_view text) {
+  Ipv4Range range;
+  const size_t slash = text.find('/');
+  std::optional<uint32_t> address = ParseIpv4(text.substr(0, slash));
+  if (!address) return std::nullopt;
+  range.address = *address;
+  if (slash != std::string_view::npos) {
+    const std::string_view prefix = text.substr(slash + 1);
+    if (prefix.empty() || prefix.size() > 2 ||
+        !std::all_of(prefix.begin(), prefix.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      return std::nullopt;
+    range.prefix = std::stoi(std::string(prefix));
+    if (range.prefix > 32) return std::nullopt;
+  }
+  return range;
+}
+
+bool IsInterfaceName(const std::string& name) {
+  const std::vector<std::string>& names = AravisInterfaceNames();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+std::string InterfaceNamesText() { return Join(AravisInterfaceNames(), ", "); }
+
+// The interface singleton for one of AravisInterfaceNames(); nullptr when
+// this Aravis was built without it.
+ArvInterface* InterfaceInstance(const std::string& name) {
+  if (name == "Fake") return arv_fake_interface_get_instance();
+  if (name == "GigEVision") return arv_gv_interface_get_instance();
+#if ARAVIS_HAS_USB
+  if (name == "USB3Vision") return arv_uv_interface_get_instance();
+#endif
+  return nullptr;
+}
+
+// One device an interface's discovery lists.
+struct ListedDevice {
+  std::string id, physical_id, address, serial, vendor, model;
+  // Matches a URI's device id the way Aravis does: id, physical id or address.
+  bool Matches(const std::string& wanted) const {
+    return wanted == id || wanted == physical_id || wanted == address;
+  }
+  std::string Text() const { return "'" + id + "'" + (address.empty() || address == "0.0.0.0" ? "" : " at " + address); }
+};
+
+// Runs the interface's discovery (GigE Vision: about a second of waiting for
+// answers). The caller holds AravisSystemMutex().
+std::vector<ListedDevice> ListInterface(ArvInterface* iface) {
+  arv_interface_update_device_list(iface);
+  auto text = [](const char* s) { return std::string(s ? s : ""); };
+  std::vector<ListedDevice> devices;
+  for (unsigned i = 0; i < arv_interface_get_n_devices(iface); ++i)
+    devices.push_back(ListedDevice{text(arv_interface_get_device_id(iface, i)),
+                                   text(arv_interface_get_device_physical_id(iface, i)),
+                                   text(arv_interface_get_device_address(iface, i)),
+                                   text(arv_interface_get_device_serial_nbr(iface, i)),
+                                   text(arv_interface_get_device_vendor(iface, i)),
+                                   text(arv_interface_get_device_model(iface, i))});
+  return devices;
+}
+
+std::string ListedText(const std::vector<ListedDevice>& devices) {
+  if (devices.empty()) return "no cameras";
+  std::vector<std::string> names;
+  for (const ListedDevice& d : devices) names.push_back(d.Text());
+  return std::to_string(devices.size()) + (devices.size() == 1 ? " camera: " : " cameras: ") + Join(names, ", ");
+}
+
+// Whether an opened camera is the one a URI's device id names: by its serial,
+// its DeviceID feature or Aravis' "<vendor>-<model>-<serial>" id.
+bool CameraHasId(ArvCamera* camera, const std::string& id) {
+  GErrorBox error;
+  auto text = [](const char* s) { return std::string(s ? s : ""); };
+  const std::string vendor = text(arv_camera_get_vendor_name(camera, error.out()));
+  const std::string model = text(arv_camera_get_model_name(camera, error.out()));
+  const std::string serial = text(arv_camera_get_device_serial_number(camera, error.out()));
+  const std::string device_id = text(arv_camera_get_device_id(camera, error.out()));
+  return (!serial.empty() && (id == serial || id == vendor + "-" + model + "-" + serial)) ||
+         (!device_id.empty() && id == device_id);
+}
+
+// Why a camera could not be opened; `name` says which: "'Fake_1'",
+// "(any camera)", "at 192.168.1.20 (aravis:?address=192.168.1.20)".
+Status OpenFailure(const std::string& name, const GErrorBox& error) {
+  if (error.IsBusy())
+    return Status(StatusCode::kBusy, "Aravis camera " + name + " is in use by another application (" +
+                                         error.message() + "); close it (arv-viewer, another viewsphere) and retry");
+  if (!error || error.Is(ARV_DEVICE_ERROR_NOT_FOUND))
+    return Status(StatusCode::kNotFound,
+                  "no Aravis camera " + name + " found (" + error.message() +
+                      "); check that `viewsphere cameras` lists it, and its power, cable and network "
+                      "(a GigE Vision camera must be on the same subnet as this computer)");
+  return Status(StatusCode::kIoError, "cannot open Aravis camera " + name + ": " + error.message() +
+                                          "; check its cable and, for USB3 Vision, the device permissions (udev rules)");
+}
+
+std::string CameraText(ArvCamera* camera) {
+  GErrorBox error;
+  auto text = [](const char* s) { return std::string(s ? s : "?"); };
+  return text(arv_camera_get_vendor_name(camera, error.out())) + " " +
+         text(arv_camera_get_model_name(camera, error.out())) + " (serial " +
+         text(arv_camera_get_device_serial_number(camera, error.out())) + ")";
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
 // AravisOptions
+
+const std::vector<std::string>& AravisInterfaceNames() {
+  static const std::vector<std::string> kNames = {"Fake", "GigEVision", "USB3Vision"};
+  return kNames;
+}
 
 Status AravisOptions::Check() const {
   if (packet_size != 0 && (packet_size < 64 || packet_size > 65535))
@@ -195,48 +329,65 @@ Status AravisOptions::Check() const {
                   "aravis probe_ms " + std::to_string(probe_ms) + " is outside 100..600000 ms");
   if (device_id.find_first_of("?&") != std::string::npos)
     return Status(StatusCode::kInvalidArgument, "aravis device id '" + device_id + "' contains '?' or '&'");
+  if (!interface_name.empty() && !IsInterfaceName(interface_name))
+    return Status(StatusCode::kInvalidArgument, "aravis interface '" + interface_name +
+                                                    "' is not an Aravis interface; use one of " + InterfaceNamesText());
+  if (!address.empty() && !ParseIpv4Range(address))
+    return Status(StatusCode::kInvalidArgument,
+                  "aravis address '" + address +
+                      "' is not an IPv4 address or subnet; write e.g. address=192.168.1.20 or address=192.168.1.0/24");
+  if (!address.empty() && !interface_name.empty() && interface_name != "GigEVision")
+    return Status(StatusCode::kInvalidArgument, "aravis address= is for GigEVision cameras, not interface " +
+                                                    interface_name + "; drop one of them");
   return Status::Ok();
 }
 
 StatusOr<AravisOptions> AravisOptions::FromLocation(const std::string& location) {
+  StatusOr<UriLocation> uri = ParseUriLocation("aravis", location);
+  if (!uri.ok()) return uri.status();
+  VS_RETURN_IF_ERROR(uri->RejectUnknownKeys({"packet_size", "probe_ms", "interface", "address"}));
   AravisOptions options;
-  size_t query_start = location.find('?');
-  options.device_id = location.substr(0, query_start);
-  if (query_start != std::string::npos) {
-    std::string query = location.substr(query_start + 1);
-    size_t begin = 0;
-    while (begin <= query.size()) {
-      size_t end = query.find('&', begin);
-      if (end == std::string::npos) end = query.size();
-      std::string item = query.substr(begin, end - begin);
-      begin = end + 1;
-      if (item.empty()) continue;
-      size_t eq = item.find('=');
-      std::string key = item.substr(0, eq);
-      std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
-      int* target = nullptr;
-      if (key == "packet_size") target = &options.packet_size;
-      else if (key == "probe_ms") target = &options.probe_ms;
-      if (!target)
-        return Status(StatusCode::kInvalidArgument,
-                      "unknown option '" + key + "' in 'aravis:" + location + "'; known options: packet_size, probe_ms");
-      if (!ParseInt(value, target))
-        return Status(StatusCode::kInvalidArgument,
-                      "option " + key + "='" + value + "' in 'aravis:" + location + "' is not an integer");
+  options.device_id = uri->path;
+  const std::string in_uri = " in '" + uri->uri() + "'";
+  for (const UriParam& param : uri->params) {
+    if (param.key == "interface") {
+      if (!IsInterfaceName(param.value))
+        return Status(StatusCode::kInvalidArgument, "interface=" + param.value + in_uri +
+                                                        " is not an Aravis interface; use one of " +
+                                                        InterfaceNamesText() + " (names are case-sensitive)");
+      options.interface_name = param.value;
+      continue;
     }
+    if (param.key == "address") {
+      if (!ParseIpv4Range(param.value))
+        return Status(StatusCode::kInvalidArgument,
+                      "address=" + param.value + in_uri +
+                          " is not an IPv4 address or subnet; write e.g. address=192.168.1.20 (that camera) or "
+                          "address=192.168.1.0/24 (the first camera, or the device id's, on that subnet)");
+      options.address = param.value;
+      continue;
+    }
+    StatusOr<int64_t> value =
+        ParseUriInt(*uri, param, std::numeric_limits<int>::min(), std::numeric_limits<int>::max());
+    if (!value.ok()) return value.status();
+    (param.key == "packet_size" ? options.packet_size : options.probe_ms) = static_cast<int>(*value);
   }
+  if (!options.address.empty() && !options.interface_name.empty() && options.interface_name != "GigEVision")
+    return Status(StatusCode::kInvalidArgument, "address=" + options.address + in_uri +
+                                                    " is for GigEVision cameras, but interface=" +
+                                                    options.interface_name + "; drop one of them");
   VS_RETURN_IF_ERROR(options.Check());
   return options;
 }
 
 std::string AravisOptions::ToUri() const {
-  std::string uri = "aravis:" + device_id;
-  std::vector<std::string> query;
+  std::vector<UriParam> query;
   AravisOptions defaults;
-  if (packet_size != defaults.packet_size) query.push_back("packet_size=" + std::to_string(packet_size));
-  if (probe_ms != defaults.probe_ms) query.push_back("probe_ms=" + std::to_string(probe_ms));
-  if (!query.empty()) uri += "?" + Join(query, "&");
-  return uri;
+  if (packet_size != defaults.packet_size) query.push_back({"packet_size", std::to_string(packet_size)});
+  if (probe_ms != defaults.probe_ms) query.push_back({"probe_ms", std::to_string(probe_ms)});
+  if (!interface_name.empty()) query.push_back({"interface", interface_name});
+  if (!address.empty()) query.push_back({"address", address});
+  return FormatUri("aravis", device_id, query);
 }
 
 // ---------------------------------------------------------------------------
@@ -264,11 +415,107 @@ Status AravisSource::LostStatus(const std::string& why) const {
                     "(`viewsphere cameras` lists the cameras Aravis can see)");
 }
 
+StatusOr<ArvCamera*> AravisSource::OpenPinned() const {
+  const std::string& id = options_.device_id;
+  const std::string& uri = info_.uri;
+  // address= is GigE Vision's (Check() refused it with another interface).
+  const std::string iface_name = options_.interface_name.empty() ? "GigEVision" : options_.interface_name;
+  ArvInterface* iface = InterfaceInstance(iface_name);
+  if (iface == nullptr)
+    return Status(StatusCode::kUnavailable, "this Aravis was built without the " + iface_name + " interface that " +
+                                                uri + " asks for; use an Aravis built with it");
+  std::optional<Ipv4Range> range;
+  if (!options_.address.empty()) range = ParseIpv4Range(options_.address);  // Check() parsed it
+  GErrorBox error;
+  // Opens through this interface only (never another one's device of the same id).
+  auto open_on = [&](const std::string& open_name) -> ArvCamera* {
+    ArvDevice* device = arv_interface_open_device(iface, open_name.c_str(), error.out());
+    if (device == nullptr) return nullptr;
+    ArvCamera* camera = arv_camera_new_with_device(device, error.out());  // holds its own reference
+    g_object_unref(device);
+    return camera;
+  };
+
+  // One address: opened directly (a unicast GVCP discovery to it), whether or
+  // not it answers broadcasts; a device id must then be that camera's.
+  if (range && range->prefix == 32) {
+    const std::string address = options_.address.substr(0, options_.address.find('/'));  // without a "/32"
+    ArvCamera* camera = open_on(address);
+    if (camera == nullptr) return OpenFailure("at " + address + " (" + uri + ")", error);
+    if (id.empty() || CameraHasId(camera, id)) return camera;
+    for (const ListedDevice& d : ListInterface(iface))  // ids the features do not spell
+      if (d.address == address && d.Matches(id)) return camera;
+    Status status(StatusCode::kNotFound,
+                  "the Aravis camera at " + address + " is " + CameraText(camera) + ", not '" + id + "' (" + uri +
+                      "); drop the device id, or correct it or the address (`viewsphere cameras` lists each camera "
+                      "with its interface and address)");
+    g_object_unref(camera);
+    return status;
+  }
+
+  // Discovery on this interface only, within the subnet if one is given.
+  std::vector<ListedDevice> listed = ListInterface(iface);
+  const ListedDevice* found = nullptr;
+  const ListedDevice* outside = nullptr;  // the device id, listed outside the subnet
+  for (const ListedDevice& d : listed) {
+    if (!id.empty() && !d.Matches(id)) continue;
+    std::optional<uint32_t> address = ParseIpv4(d.address);
+    if (range && !(address && range->Contains(*address))) {
+      if (outside == nullptr) outside = &d;
+      continue;
+    }
+    found = &d;
+    break;
+  }
+  if (found != nullptr) {
+    // GigE Vision by the address it answered from, so that the stream goes
+    // out on the host interface that reaches the camera (by id, Aravis may
+    // pick another: loopback cameras then never receive their stream).
+    const bool by_address = iface_name == "GigEVision" && ParseIpv4(found->address).has_value();
+    ArvCamera* camera = open_on(by_address ? found->address : found->id);
+    if (camera == nullptr) return OpenFailure(found->Text() + " on interface " + iface_name + " (" + uri + ")", error);
+    return camera;
+  }
+  // A GigE Vision camera named by an address that did not answer broadcasts.
+  if (iface_name == "GigEVision" && !range && ParseIpv4(id)) {
+    if (ArvCamera* camera = open_on(id)) return camera;
+  }
+
+  const std::string where = "interface " + iface_name + (range ? " in subnet " + options_.address : "");
+  std::string message = (id.empty() ? "no Aravis camera found on " + where : "Aravis camera '" + id +
+                                                                                 "' not found on " + where) +
+                        " (" + uri + "); " + iface_name + " lists " + ListedText(listed);
+  if (outside != nullptr) {
+    AravisOptions there = options_;
+    there.address = outside->address;
+    message += "; it is at address " + outside->address + ", outside " + options_.address + ": use " + there.ToUri();
+  } else if (!id.empty()) {
+    for (const std::string& other : AravisInterfaceNames()) {
+      ArvInterface* other_iface = other == iface_name ? nullptr : InterfaceInstance(other);
+      if (other_iface == nullptr) continue;
+      for (const ListedDevice& d : ListInterface(other_iface)) {
+        if (!d.Matches(id)) continue;
+        AravisOptions there = options_;
+        there.interface_name = other;
+        there.address.clear();
+        message += "; it is on interface " + other + ": use " + there.ToUri();
+        break;
+      }
+    }
+  }
+  return Status(StatusCode::kNotFound, message + "; `viewsphere cameras` lists each camera with its interface");
+}
+
 Status AravisSource::DoOpen() {
   const std::string& id = options_.device_id;
   GErrorBox error;
   ArvCamera* camera = nullptr;
-  {
+  if (!options_.interface_name.empty() || !options_.address.empty()) {
+    std::lock_guard<std::mutex> system_lock(AravisSystemMutex());
+    StatusOr<ArvCamera*> pinned = OpenPinned();
+    if (!pinned.ok()) return pinned.status();
+    camera = *pinned;
+  } else {
     std::lock_guard<std::mutex> system_lock(AravisSystemMutex());
     if (id.rfind("Fake", 0) == 0) arv_enable_interface("Fake");
     std::string open_name = id;
@@ -285,19 +532,7 @@ Status AravisSource::DoOpen() {
       }
     }
     camera = arv_camera_new(open_name.empty() ? nullptr : open_name.c_str(), error.out());
-  }
-  if (!camera) {
-    std::string name = id.empty() ? std::string("(any camera)") : "'" + id + "'";
-    if (error.IsBusy())
-      return Status(StatusCode::kBusy, "Aravis camera " + name + " is in use by another application (" +
-                                           error.message() + "); close it (arv-viewer, another viewsphere) and retry");
-    if (!error || error.Is(ARV_DEVICE_ERROR_NOT_FOUND))
-      return Status(StatusCode::kNotFound,
-                    "no Aravis camera " + name + " found (" + error.message() +
-                        "); check that `viewsphere cameras` lists it, and its power, cable and network "
-                        "(a GigE Vision camera must be on the same subnet as this computer)");
-    return Status(StatusCode::kIoError, "cannot open Aravis camera " + name + ": " + error.message() +
-                                            "; check its cable and, for USB3 Vision, the device permissions (udev rules)");
+    if (!camera) return OpenFailure(id.empty() ? std::string("(any camera)") : "'" + id + "'", error);
   }
 
   std::lock_guard<std::mutex> lock(camera_mutex_);
@@ -933,8 +1168,9 @@ Backend MakeAravisBackend() {
   Backend backend;
   backend.scheme = "aravis";
   backend.description =
-      "GenICam GigE Vision / USB3 Vision cameras via Aravis 0.8 (aravis:<device-id>[?packet_size=<bytes>]; "
-      "aravis:Fake_1 is Aravis' built-in fake camera)";
+      "GenICam GigE Vision / USB3 Vision cameras via Aravis 0.8 (aravis:<device-id>[?key=value&...], keys "
+      "packet_size=<bytes>, interface=GigEVision|USB3Vision|Fake, address=<ip>|<subnet>; aravis:Fake_1 is "
+      "Aravis' built-in fake camera)";
   backend.capabilities = kCapLive | kCapControls | kCapEnumerate;
   backend.built = true;
   backend.enumerate = []() -> StatusOr<std::vector<DeviceInfo>> {
@@ -946,8 +1182,10 @@ Backend MakeAravisBackend() {
       DeviceInfo device;
       device.uri = "aravis:" + text(arv_get_device_id(i));
       device.name = text(arv_get_device_vendor(i)) + " " + text(arv_get_device_model(i));
-      device.details = "serial " + text(arv_get_device_serial_nbr(i)) + ", " + text(arv_get_device_protocol(i)) +
-                       ", address " + text(arv_get_device_address(i));
+      // The protocol is the interface's id: "GigEVision", "USB3Vision", "Fake".
+      device.interface_name = text(arv_get_device_protocol(i));
+      device.details = "serial " + text(arv_get_device_serial_nbr(i)) + ", physical id " +
+                       text(arv_get_device_physical_id(i)) + ", address " + text(arv_get_device_address(i));
       devices.push_back(std::move(device));
     }
     return devices;

@@ -1,6 +1,6 @@
 // Aravis backend: GenICam GigE Vision and USB3 Vision cameras through Aravis 0.8.
 //
-// URI: aravis:<device-id>[?key=value[&key=value]]
+// URI: aravis:<device-id>[?key=value[&key=value]] (query rules: capture/uri.h)
 //   <device-id>  the camera as Aravis names it (`viewsphere cameras` lists them):
 //                "Basler-21345678", an IP address "192.168.1.20", "Aravis-Fake-GV01"
 //                (arv-fake-gv-camera-0.8) or "Fake_1" (Aravis' in-process fake camera,
@@ -12,6 +12,21 @@
 //                (kAdjusted with a message). Default: Aravis' own negotiation.
 //   probe_ms     after this long without a frame while streaming, the device is
 //                probed; a probe that fails means the camera is lost (kDeviceLost).
+//   interface    the one Aravis interface to look on: Fake, GigEVision or
+//                USB3Vision (case-sensitive; anything else is kInvalidArgument
+//                listing these). Without it Aravis searches every enabled
+//                interface, and a device id can match a camera on another one;
+//                with it the camera is discovered and opened through that
+//                interface only, and kNotFound ("'<id>' not found on interface
+//                USB3Vision ...") says what the interface lists and on which
+//                other interface the id is, if any. No device id: the first
+//                camera on the interface. `viewsphere cameras` says each
+//                camera's interface.
+//   address      GigE Vision only (implies interface=GigEVision): an IPv4 address
+//                is opened directly (aravis:?address=192.168.1.20; with a device
+//                id, the camera there must be that one), a subnet limits
+//                discovery to it (aravis:Basler-21345678?address=192.168.1.0/24;
+//                no id: the first camera there).
 //
 // Threads: Aravis' stream thread fills ArvBuffers; a worker thread of this source
 // converts each completed buffer with one copy (RGB8 -> BGR, Bayer demosaic with
@@ -55,6 +70,12 @@ struct AravisOptions {
   // Stall time (ms) after which the device is probed for being lost; the
   // effective value is at least three frame periods.
   int probe_ms = 2000;
+  // The one Aravis interface to look for the camera on (AravisInterfaceNames():
+  // "Fake", "GigEVision", "USB3Vision"); empty = every enabled interface.
+  std::string interface_name;
+  // GigE Vision only: an IPv4 address, opened directly ("192.168.1.20"), or a
+  // subnet that discovery is limited to ("192.168.1.0/24"); empty = anywhere.
+  std::string address;
 
   Status Check() const;
   // Parses the part of the URI after "aravis:", e.g. "Fake_1?packet_size=8000".
@@ -62,6 +83,9 @@ struct AravisOptions {
   // The URI these options stand for, e.g. "aravis:127.0.0.1?packet_size=8000".
   std::string ToUri() const;
 };
+
+// The values interface= takes, sorted: Aravis' interface ids.
+const std::vector<std::string>& AravisInterfaceNames();
 
 class AravisSource final : public FrameSource {
  public:
@@ -92,6 +116,9 @@ class AravisSource final : public FrameSource {
   void StreamLoop(int probe_after_ms);
   // Converts one completed buffer into a pooled Frame and queues it.
   void Deliver(ArvBuffer* buffer);
+  // Opens the camera on options_.interface_name / options_.address only; the
+  // caller holds Aravis' system mutex.
+  StatusOr<ArvCamera*> OpenPinned() const;
   // True when the device no longer answers (probe under camera_mutex_).
   bool ProbeLost();
   Status LostStatus(const std::string& why) const;

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <mutex>
@@ -96,6 +97,59 @@ TEST(AravisOptionsTest, ParsesDeviceIdAndQuery) {
   EXPECT_FALSE(AravisOptions::FromLocation("Fake_1?packet_size=70000").ok());
 }
 
+bool Contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+TEST(AravisOptionsTest, InterfaceAndAddressPinWhereTheCameraIsLookedFor) {
+  StatusOr<AravisOptions> fake = AravisOptions::FromLocation("Fake_1?interface=Fake");
+  ASSERT_TRUE(fake.ok()) << fake.status().ToString();
+  EXPECT_EQ(fake->device_id, "Fake_1");
+  EXPECT_EQ(fake->interface_name, "Fake");
+  EXPECT_EQ(fake->address, "");
+  EXPECT_EQ(fake->ToUri(), "aravis:Fake_1?interface=Fake");
+
+  StatusOr<AravisOptions> address = AravisOptions::FromLocation("?address=127.0.0.1&packet_size=8000");
+  ASSERT_TRUE(address.ok()) << address.status().ToString();
+  EXPECT_EQ(address->device_id, "");
+  EXPECT_EQ(address->address, "127.0.0.1");
+  EXPECT_EQ(address->packet_size, 8000);
+  EXPECT_EQ(address->ToUri(), "aravis:?packet_size=8000&address=127.0.0.1");
+
+  StatusOr<AravisOptions> subnet =
+      AravisOptions::FromLocation("Basler-21345678?interface=GigEVision&address=192.168.1.0/24");
+  ASSERT_TRUE(subnet.ok()) << subnet.status().ToString();
+  EXPECT_EQ(subnet->interface_name, "GigEVision");
+  EXPECT_EQ(subnet->address, "192.168.1.0/24");
+  EXPECT_EQ(subnet->ToUri(), "aravis:Basler-21345678?interface=GigEVision&address=192.168.1.0/24");
+
+  // A bad interface name is refused, naming the URI and listing the valid ones.
+  for (const char* bad : {"Fake_1?interface=Firewire", "Fake_1?interface=fake", "Fake_1?interface="}) {
+    StatusOr<AravisOptions> refused = AravisOptions::FromLocation(bad);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_TRUE(Contains(refused.status().message(), std::string("'aravis:") + bad + "'")) << refused.status().message();
+    EXPECT_TRUE(Contains(refused.status().message(), "Fake, GigEVision, USB3Vision")) << refused.status().message();
+  }
+  // The valid names are exactly Aravis' interface ids.
+  std::vector<std::string> aravis_ids;
+  for (unsigned i = 0; i < arv_get_n_interfaces(); ++i) aravis_ids.push_back(arv_get_interface_id(i));
+  std::sort(aravis_ids.begin(), aravis_ids.end());
+  EXPECT_EQ(AravisInterfaceNames(), aravis_ids);
+
+  // address= takes an IPv4 address or subnet, and only for GigE Vision.
+  for (const char* bad : {"?address=localhost", "?address=127.0.0.256", "?address=10.0.0.0/33", "?address=",
+                          "?address=1.2.3", "?address=10.0.0.0/", "?address=::1"}) {
+    StatusOr<AravisOptions> refused = AravisOptions::FromLocation(bad);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_TRUE(Contains(refused.status().message(), std::string("'aravis:") + bad + "'")) << refused.status().message();
+    EXPECT_TRUE(Contains(refused.status().message(), "address=192.168.1.0/24")) << refused.status().message();
+  }
+  StatusOr<AravisOptions> conflict = AravisOptions::FromLocation("Fake_1?interface=Fake&address=127.0.0.1");
+  ASSERT_FALSE(conflict.ok());
+  EXPECT_EQ(conflict.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(Contains(conflict.status().message(), "GigEVision")) << conflict.status().message();
+}
+
 TEST(AravisBackendTest, RegistersCapabilitiesAndCreatesFromUri) {
   Backend backend = MakeAravisBackend();
   EXPECT_EQ(backend.scheme, "aravis");
@@ -115,7 +169,12 @@ TEST(AravisBackendTest, RegistersCapabilitiesAndCreatesFromUri) {
   StatusOr<std::vector<DeviceInfo>> devices = backend.enumerate();
   ASSERT_TRUE(devices.ok());
   bool listed = false;
-  for (const DeviceInfo& d : *devices) listed |= d.uri == "aravis:Fake_1";
+  for (const DeviceInfo& d : *devices) {
+    if (d.uri != "aravis:Fake_1") continue;
+    listed = true;
+    EXPECT_EQ(d.interface_name, "Fake");  // arv_get_device_protocol
+    EXPECT_TRUE(Contains(d.details, "physical id Fake_1")) << d.details;
+  }
   EXPECT_TRUE(listed);
   EXPECT_EQ(registry.Create("aravis:Fake_1?nope=1").status().code(), StatusCode::kInvalidArgument);
 }
@@ -445,6 +504,45 @@ TEST(AravisSourceTest, MissingDeviceIsNotFoundAndNamesTheId) {
   EXPECT_EQ(missing_fake.Open().code(), StatusCode::kNotFound);
 }
 
+// interface= pins the search: the in-process fake is found on "Fake" and only
+// there, and the error for another interface says where it is.
+TEST(AravisSourceTest, PinnedInterfaceFindsTheFakeOnlyOnItsOwn) {
+  {
+    auto source = OpenSource("Fake_1?interface=Fake");
+    ASSERT_NE(source, nullptr);
+    EXPECT_EQ(source->Info().uri, "aravis:Fake_1?interface=Fake");
+    EXPECT_EQ(source->Info().model, "Aravis Fake");
+    StreamConfig config = MakeConfig(320, 240, PixelFormat::kGray8, 30.0);
+    ASSERT_EQ(source->Configure(&config), ConfigStatus::kValid);
+    ASSERT_TRUE(source->Start().ok());
+    Frame frame;
+    Status status = NextFrame(*source, &frame);
+    EXPECT_TRUE(status.ok()) << status.ToString();
+    EXPECT_EQ(frame.image.size(), cv::Size(320, 240));
+  }
+  {
+    auto first = OpenSource("?interface=Fake");  // no id: the first camera on the interface
+    ASSERT_NE(first, nullptr);
+    EXPECT_EQ(first->Info().serial, "1");
+  }
+  for (const char* other : {"USB3Vision", "GigEVision"}) {
+    const std::string uri = std::string("Fake_1?interface=") + other;
+    AravisSource source(*AravisOptions::FromLocation(uri));
+    Status status = source.Open();
+    EXPECT_EQ(status.code(), StatusCode::kNotFound) << status.ToString();
+    const std::string& message = status.message();
+    EXPECT_TRUE(Contains(message, std::string("'Fake_1' not found on interface ") + other)) << message;
+    EXPECT_TRUE(Contains(message, "aravis:" + uri)) << message;
+    EXPECT_TRUE(Contains(message, "it is on interface Fake: use aravis:Fake_1?interface=Fake")) << message;
+    EXPECT_EQ(source.state(), SourceState::kClosed);
+  }
+  AravisSource missing(*AravisOptions::FromLocation("Fake_9?interface=Fake"));
+  Status status = missing.Open();
+  EXPECT_EQ(status.code(), StatusCode::kNotFound);
+  EXPECT_TRUE(Contains(status.message(), "'Fake_9' not found on interface Fake")) << status.message();
+  EXPECT_TRUE(Contains(status.message(), "Fake_1")) << status.message();  // what the interface does list
+}
+
 TEST(AravisGigETest, StreamsWithPacketSizeByAddressAndIdAndRefusesSecondController) {
   StatusOr<std::unique_ptr<FakeGvCamera>> fake = FakeGvCamera::Start(FakeGvCamera::UniqueSerial());
   ASSERT_TRUE(fake.ok()) << fake.status().ToString();
@@ -489,6 +587,54 @@ TEST(AravisGigETest, StreamsWithPacketSizeByAddressAndIdAndRefusesSecondControll
   Frame frame;
   Status status = NextFrame(*source, &frame);
   EXPECT_TRUE(status.ok()) << status.ToString();
+}
+
+// address= opens that address directly (or searches a subnet), interface=
+// GigEVision searches GigE Vision only; a camera elsewhere is named.
+TEST(AravisGigETest, AddressAndInterfacePinTheLoopbackCamera) {
+  StatusOr<std::unique_ptr<FakeGvCamera>> fake = FakeGvCamera::Start(FakeGvCamera::UniqueSerial());
+  ASSERT_TRUE(fake.ok()) << fake.status().ToString();
+  const std::string id = (*fake)->device_id();
+  for (const std::string& location :
+       {std::string("?address=127.0.0.1"), id + "?address=127.0.0.1", id + "?address=127.0.0.0/8",
+        id + "?interface=GigEVision", std::string("?interface=GigEVision&address=127.0.0.1/32")}) {
+    SCOPED_TRACE(location);
+    auto source = OpenSource(location);
+    ASSERT_NE(source, nullptr);
+    EXPECT_EQ(source->Info().serial, (*fake)->serial());
+    StreamConfig config = MakeConfig(320, 240, PixelFormat::kGray8, 30.0);
+    ASSERT_EQ(source->Configure(&config), ConfigStatus::kValid);
+    ASSERT_TRUE(source->Start().ok());
+    Frame frame;
+    Status status = NextFrame(*source, &frame);
+    EXPECT_TRUE(status.ok()) << status.ToString();
+    source->Close();
+  }
+
+  struct Refusal {
+    std::string location;
+    std::vector<std::string> says;
+  };
+  for (const Refusal& r : std::vector<Refusal>{
+           {"Other-Camera-1?address=127.0.0.1",
+            {"the Aravis camera at 127.0.0.1 is", "serial " + (*fake)->serial(), "not 'Other-Camera-1'"}},
+           {id + "?address=10.255.0.0/16",
+            {"'" + id + "' not found on interface GigEVision in subnet 10.255.0.0/16", "it is at address 127.0.0.1"}},
+           {id + "?interface=USB3Vision",
+            {"'" + id + "' not found on interface USB3Vision",
+             "it is on interface GigEVision: use aravis:" + id + "?interface=GigEVision"}},
+       }) {
+    AravisSource source(*AravisOptions::FromLocation(r.location));
+    Status status = source.Open();
+    EXPECT_EQ(status.code(), StatusCode::kNotFound) << r.location << ": " << status.ToString();
+    for (const std::string& part : r.says) EXPECT_TRUE(Contains(status.message(), part)) << status.message();
+    EXPECT_TRUE(Contains(status.message(), "aravis:" + r.location)) << status.message();
+  }
+  // Nothing answers at an unused loopback address.
+  AravisSource nobody(*AravisOptions::FromLocation("?address=127.0.0.2"));
+  Status status = nobody.Open();
+  EXPECT_EQ(status.code(), StatusCode::kNotFound) << status.ToString();
+  EXPECT_TRUE(Contains(status.message(), "127.0.0.2")) << status.message();
 }
 
 TEST(AravisGigETest, KilledCameraIsDeviceLostWithoutCrash) {

@@ -1,27 +1,17 @@
 // End to end: `viewsphere calibrate --camera folder:DIR` on rendered board views.
-#include <sys/wait.h>
-
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "capture/calibration_test_util.h"
 #include "capture/intrinsics.h"
+#include "tests/e2e_util.h"
 
 namespace viewsphere {
 namespace {
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 class CalibrateCliTest : public ::testing::Test {
  protected:
@@ -40,14 +30,13 @@ class CalibrateCliTest : public ::testing::Test {
       ASSERT_TRUE(cv::imwrite(dir_ + "/frames/" + cv::format("board_%02d.png", static_cast<int>(i + 1)), views[i]));
   }
 
-  // Runs viewsphere with `args`; returns its exit code, output in out_/err_.
-  int Run(const std::string& args) {
-    const std::string command = std::string(VIEWSPHERE_EXE) + " " + args + " > " + dir_ + "/out.txt 2> " + dir_ +
-                                "/err.txt";
-    const int status = std::system(command.c_str());
-    out_ = ReadFile(dir_ + "/out.txt");
-    err_ = ReadFile(dir_ + "/err.txt");
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  // Runs viewsphere with `args` (a calibration of up to 10 views: generous
+  // for slow machines); returns its exit code, output in out_/err_.
+  int Run(const std::vector<std::string>& args) {
+    const viewsphere_test::RunResult r = viewsphere_test::RunViewsphere(args, viewsphere_test::WithTimeout(90));
+    out_ = r.out;
+    err_ = r.err;
+    return r.exit_code;
   }
 
   std::string dir_, out_, err_;
@@ -56,8 +45,8 @@ class CalibrateCliTest : public ::testing::Test {
 TEST_F(CalibrateCliTest, CalibratesFromAFolderAndWritesTheFile) {
   WriteViews(10, 17);
   const std::string output = dir_ + "/camera.json";
-  ASSERT_EQ(Run("calibrate --camera folder:" + dir_ + "/frames --board chessboard:9x6:25 --output " + output +
-                " --model PINHOLE"),
+  ASSERT_EQ(Run({"calibrate", "--camera", "folder:" + dir_ + "/frames", "--board", "chessboard:9x6:25", "--output",
+                 output, "--model", "PINHOLE"}),
             0)
       << out_ << err_;
   EXPECT_NE(out_.find("view 1: 54 corners"), std::string::npos) << out_;
@@ -81,17 +70,20 @@ TEST_F(CalibrateCliTest, TooFewViewsFailsAndKeepsTheOldFile) {
   WriteViews(3, 4);
   const std::string output = dir_ + "/camera.json";
   std::ofstream(output) << "previous calibration";
-  EXPECT_NE(Run("calibrate --camera folder:" + dir_ + "/frames --board chessboard:9x6:25 --output " + output), 0);
+  EXPECT_NE(Run({"calibrate", "--camera", "folder:" + dir_ + "/frames", "--board", "chessboard:9x6:25", "--output",
+                 output}),
+            0);
   EXPECT_NE(err_.find("found in only 3 of 3 images"), std::string::npos) << err_;
-  EXPECT_EQ(ReadFile(output), "previous calibration");
+  EXPECT_EQ(viewsphere_test::ReadText(output), "previous calibration");
 }
 
 TEST_F(CalibrateCliTest, BadArgumentsAreRejectedBeforeOpeningTheCamera) {
-  EXPECT_EQ(Run("calibrate --camera folder:" + dir_ + "/frames --board chessboard:9x6 --output " + dir_ + "/c.json"),
+  EXPECT_EQ(Run({"calibrate", "--camera", "folder:" + dir_ + "/frames", "--board", "chessboard:9x6", "--output",
+                 dir_ + "/c.json"}),
             2);
   EXPECT_NE(err_.find("--board 'chessboard:9x6'"), std::string::npos) << err_;
-  EXPECT_NE(Run("calibrate --camera folder:" + dir_ + "/frames --board chessboard:9x6:25 --output " + dir_ +
-                "/missing/c.json"),
+  EXPECT_NE(Run({"calibrate", "--camera", "folder:" + dir_ + "/frames", "--board", "chessboard:9x6:25", "--output",
+                 dir_ + "/missing/c.json"}),
             0);
   EXPECT_NE(err_.find("does not exist"), std::string::npos) << err_;
 }

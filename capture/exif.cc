@@ -72,12 +72,17 @@ ExifInfo FromExifData(const Exiv2::ExifData& data) {
   info.focal_length_35mm = FloatTag(data, "Exif.Photo.FocalLengthIn35mmFilm");
   info.focal_plane_x_resolution = FloatTag(data, "Exif.Photo.FocalPlaneXResolution");
   info.focal_plane_y_resolution = FloatTag(data, "Exif.Photo.FocalPlaneYResolution");
-  if (auto unit = FloatTag(data, "Exif.Photo.FocalPlaneResolutionUnit"))
-    info.focal_plane_resolution_unit = static_cast<int>(*unit);
+  // Integers come from untrusted files: out of range is absent, never a cast of a huge double.
+  const auto int_tag = [&data](const char* key, double lo, double hi) -> std::optional<int> {
+    std::optional<double> v = FloatTag(data, key);
+    if (!v || *v < lo || *v > hi) return std::nullopt;
+    return static_cast<int>(*v);
+  };
+  info.focal_plane_resolution_unit = int_tag("Exif.Photo.FocalPlaneResolutionUnit", 1, 5);
   info.subject_distance_m = FloatTag(data, "Exif.Photo.SubjectDistance");
   info.datetime_original = StringTag(data, "Exif.Photo.DateTimeOriginal");
-  if (auto v = FloatTag(data, "Exif.Photo.PixelXDimension")) info.pixel_x_dimension = static_cast<int>(*v);
-  if (auto v = FloatTag(data, "Exif.Photo.PixelYDimension")) info.pixel_y_dimension = static_cast<int>(*v);
+  info.pixel_x_dimension = int_tag("Exif.Photo.PixelXDimension", 1, 1e6);
+  info.pixel_y_dimension = int_tag("Exif.Photo.PixelYDimension", 1, 1e6);
   info.exposure_time_s = FloatTag(data, "Exif.Photo.ExposureTime");
   info.iso = FloatTag(data, "Exif.Photo.ISOSpeedRatings");
   if (info.focal_length_35mm && *info.focal_length_35mm <= 0) info.focal_length_35mm.reset();
@@ -98,7 +103,7 @@ StatusOr<ExifInfo> ReadFromImage(Exiv2::Image::AutoPtr image, const std::string&
   try {
     image->readMetadata();
     return FromExifData(image->exifData());
-  } catch (const Exiv2::AnyError& e) {
+  } catch (const std::exception& e) {  // Exiv2::AnyError, and the std:: errors Exiv2 also throws
     return Status(StatusCode::kCorrupt, "cannot read EXIF of " + name + ": " + e.what());
   }
 }
@@ -109,7 +114,7 @@ StatusOr<ExifInfo> ReadExif(const std::string& path) {
   QuietExiv2();
   try {
     return ReadFromImage(Exiv2::ImageFactory::open(path), path);
-  } catch (const Exiv2::AnyError& e) {
+  } catch (const std::exception& e) {  // Exiv2::AnyError, and the std:: errors Exiv2 also throws
     return Status(StatusCode::kCorrupt, "cannot read EXIF of " + path + ": " + e.what() +
                                             " (is it an image file?)");
   }
@@ -119,7 +124,7 @@ StatusOr<ExifInfo> ReadExifFromBuffer(const std::vector<uint8_t>& encoded, const
   QuietExiv2();
   try {
     return ReadFromImage(Exiv2::ImageFactory::open(encoded.data(), static_cast<long>(encoded.size())), name);
-  } catch (const Exiv2::AnyError& e) {
+  } catch (const std::exception& e) {  // Exiv2::AnyError, and the std:: errors Exiv2 also throws
     return Status(StatusCode::kCorrupt, "cannot read EXIF of " + name + ": " + e.what());
   }
 }
@@ -162,7 +167,7 @@ Status WriteExifToBuffer(const ExifInfo& exif, std::vector<uint8_t>* encoded, co
       return Status(StatusCode::kInternal, "short read of EXIF-tagged JPEG for " + name);
     *encoded = std::move(out);
     return Status::Ok();
-  } catch (const Exiv2::AnyError& e) {
+  } catch (const std::exception& e) {  // Exiv2::AnyError, and the std:: errors Exiv2 also throws
     return Status(StatusCode::kCorrupt, "cannot write EXIF into " + name + ": " + e.what());
   }
 }

@@ -16,7 +16,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "capture/exif.h"
+#include "capture/image_header.h"
 #include "capture/source_registry.h"
+#include "capture/uri.h"
 
 namespace viewsphere {
 
@@ -24,33 +26,6 @@ namespace fs = std::filesystem;
 
 // ---------------------------------------------------------------------------
 // URI helpers
-
-Status SplitReplayLocation(const std::string& location, std::string* path,
-                           std::map<std::string, std::string>* query) {
-  query->clear();
-  const size_t question = location.find('?');
-  *path = location.substr(0, question);
-  if (question == std::string::npos) return Status::Ok();
-  const std::string rest = location.substr(question + 1);
-  size_t begin = 0;
-  while (begin <= rest.size()) {
-    size_t end = rest.find('&', begin);
-    if (end == std::string::npos) end = rest.size();
-    const std::string part = rest.substr(begin, end - begin);
-    begin = end + 1;
-    if (part.empty()) continue;
-    const size_t equals = part.find('=');
-    if (equals == std::string::npos || equals == 0)
-      return Status(StatusCode::kInvalidArgument,
-                    "option '" + part + "' in '" + location + "' is not key=value; write e.g. ?fps=5&loop=1");
-    const std::string key = part.substr(0, equals);
-    if (query->count(key))
-      return Status(StatusCode::kInvalidArgument,
-                    "option '" + key + "' is given twice in '" + location + "'; keep one");
-    (*query)[key] = part.substr(equals + 1);
-  }
-  return Status::Ok();
-}
 
 std::optional<bool> ParseReplayBool(const std::string& text) {
   std::string lower;
@@ -61,24 +36,6 @@ std::optional<bool> ParseReplayBool(const std::string& text) {
 }
 
 namespace {
-
-std::optional<double> ParseDouble(const std::string& text) {
-  if (text.empty()) return std::nullopt;
-  char* end = nullptr;
-  errno = 0;
-  const double value = std::strtod(text.c_str(), &end);
-  if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(value)) return std::nullopt;
-  return value;
-}
-
-std::optional<int64_t> ParseInt64(const std::string& text) {
-  if (text.empty()) return std::nullopt;
-  char* end = nullptr;
-  errno = 0;
-  const long long value = std::strtoll(text.c_str(), &end, 10);
-  if (errno != 0 || end != text.c_str() + text.size()) return std::nullopt;
-  return static_cast<int64_t>(value);
-}
 
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -98,34 +55,31 @@ Status FolderSourceOptions::Check() const {
 }
 
 StatusOr<FolderSourceOptions> ParseFolderLocation(const std::string& location, std::string* dir) {
-  std::map<std::string, std::string> query;
-  VS_RETURN_IF_ERROR(SplitReplayLocation(location, dir, &query));
+  StatusOr<UriLocation> uri = ParseUriLocation("folder", location);
+  if (!uri.ok()) return uri.status();
+  *dir = uri->path;
   if (dir->empty())
     return Status(StatusCode::kInvalidArgument, "folder: needs a directory, e.g. folder:/data/walk?fps=5");
+  VS_RETURN_IF_ERROR(uri->RejectUnknownKeys({"fps", "realtime", "loop", "manifest", "max_pixels"}));
   FolderSourceOptions options;
-  const std::string uri = "folder:" + location;
-  for (const auto& [key, value] : query) {
+  for (const UriParam& param : uri->params) {
+    const std::string& key = param.key;
+    const std::string& value = param.value;
     if (key == "fps") {
-      std::optional<double> fps = ParseDouble(value);
-      if (!fps) return Status(StatusCode::kInvalidArgument, "fps=" + value + " in " + uri + " is not a number");
+      StatusOr<double> fps = ParseUriDouble(*uri, param);
+      if (!fps.ok()) return fps.status();
       options.fps = *fps;
-    } else if (key == "realtime") {
+    } else if (key == "realtime" || key == "loop") {
       std::optional<bool> b = ParseReplayBool(value);
-      if (!b) return Status(StatusCode::kInvalidArgument, "realtime=" + value + " in " + uri + " must be 0 or 1");
-      options.real_time = *b;
-    } else if (key == "loop") {
-      std::optional<bool> b = ParseReplayBool(value);
-      if (!b) return Status(StatusCode::kInvalidArgument, "loop=" + value + " in " + uri + " must be 0 or 1");
-      options.loop = *b;
+      if (!b)
+        return Status(StatusCode::kInvalidArgument, key + "=" + value + " in '" + uri->uri() + "' must be 0 or 1");
+      (key == "loop" ? options.loop : options.real_time) = *b;
     } else if (key == "manifest") {
       options.manifest = value;
     } else if (key == "max_pixels") {
-      std::optional<int64_t> n = ParseInt64(value);
-      if (!n) return Status(StatusCode::kInvalidArgument, "max_pixels=" + value + " in " + uri + " is not an integer");
+      StatusOr<int64_t> n = ParseUriInt(*uri, param);
+      if (!n.ok()) return n.status();
       options.max_pixels = *n;
-    } else {
-      return Status(StatusCode::kInvalidArgument, "unknown option '" + key + "' in " + uri +
-                                                      "; known: fps, realtime, loop, manifest, max_pixels");
     }
   }
   VS_RETURN_IF_ERROR(options.Check());
@@ -169,7 +123,6 @@ Status CorruptFile(const std::string& name, const std::string& what) {
   return Status(StatusCode::kCorrupt, name + " " + what + "; remove or replace it");
 }
 
-uint32_t Be16(const std::vector<uint8_t>& b, size_t pos) { return (uint32_t{b[pos]} << 8) | b[pos + 1]; }
 uint32_t Be32(const std::vector<uint8_t>& b, size_t pos) {
   return (uint32_t{b[pos]} << 24) | (uint32_t{b[pos + 1]} << 16) | (uint32_t{b[pos + 2]} << 8) | b[pos + 3];
 }
@@ -179,58 +132,29 @@ uint32_t Le32(const std::vector<uint8_t>& b, size_t pos) {
 }
 
 StatusOr<ImageHeader> ProbeJpeg(const std::vector<uint8_t>& b, const std::string& name) {
-  const Status truncated = CorruptFile(
-      name, "is truncated (its JPEG data ends before the end-of-image marker: the copy or recording was cut short)");
-  const size_t n = b.size();
+  const JpegWalk walk = WalkJpeg(b, JpegWalkEnd::kEndOfImage);
+  const JpegHeader& jpeg = walk.header;
+  if (jpeg.has_frame_header && (jpeg.width == 0 || jpeg.height == 0))
+    return CorruptFile(name, "declares a zero image size");
+  switch (walk.defect) {
+    case JpegDefect::kNone: break;
+    case JpegDefect::kTruncated:
+      return CorruptFile(name,
+                         "is truncated (its JPEG data ends before the end-of-image marker: the copy or recording "
+                         "was cut short)");
+    case JpegDefect::kNoMarker:
+      return CorruptFile(name, "has damaged JPEG structure (no marker at byte " + std::to_string(walk.offset) + ")");
+    case JpegDefect::kBadLength: return CorruptFile(name, "has damaged JPEG structure (segment length < 2)");
+    case JpegDefect::kBadFrameHeader: return CorruptFile(name, "has a damaged JPEG frame header");
+    case JpegDefect::kScanBeforeFrame: return CorruptFile(name, "has image data before its JPEG frame header");
+    case JpegDefect::kNoFrameHeader: return CorruptFile(name, "has no JPEG frame header (no image data)");
+    case JpegDefect::kNotJpeg: return CorruptFile(name, "is not a JPEG (" + walk.message + ")");
+  }
   ImageHeader header;
   header.format = "jpeg";
-  bool have_frame = false;
-  size_t pos = 2;  // after SOI
-  while (true) {
-    if (pos >= n) return truncated;
-    if (b[pos] != 0xFF)
-      return CorruptFile(name, "has damaged JPEG structure (no marker at byte " + std::to_string(pos) + ")");
-    while (pos < n && b[pos] == 0xFF) ++pos;  // fill bytes
-    if (pos >= n) return truncated;
-    const uint8_t marker = b[pos++];
-    if (marker == 0xD9) {  // EOI
-      if (!have_frame) return CorruptFile(name, "has no JPEG frame header (no image data)");
-      return header;
-    }
-    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no length field
-    if (pos + 2 > n) return truncated;
-    const size_t length = Be16(b, pos);
-    if (length < 2) return CorruptFile(name, "has damaged JPEG structure (segment length < 2)");
-    if (pos + length > n) return truncated;
-    const bool is_frame_header = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
-    if (is_frame_header && !have_frame) {
-      if (length < 8) return CorruptFile(name, "has a damaged JPEG frame header");
-      header.height = Be16(b, pos + 3);
-      header.width = Be16(b, pos + 5);
-      if (header.width == 0 || header.height == 0) return CorruptFile(name, "declares a zero image size");
-      have_frame = true;
-    }
-    pos += length;
-    if (marker == 0xDA) {  // start of scan: skip entropy-coded data up to the next real marker
-      if (!have_frame) return CorruptFile(name, "has image data before its JPEG frame header");
-      while (true) {
-        if (pos >= n) return truncated;
-        const void* found = std::memchr(b.data() + pos, 0xFF, n - pos);
-        if (!found) return truncated;
-        const size_t at = static_cast<size_t>(static_cast<const uint8_t*>(found) - b.data());
-        if (at + 1 >= n) return truncated;
-        const uint8_t next = b[at + 1];
-        if (next == 0x00 || (next >= 0xD0 && next <= 0xD7)) {
-          pos = at + 2;  // stuffed byte or restart marker
-        } else if (next == 0xFF) {
-          pos = at + 1;  // fill byte before a marker
-        } else {
-          pos = at;
-          break;
-        }
-      }
-    }
-  }
+  header.width = jpeg.width;
+  header.height = jpeg.height;
+  return header;
 }
 
 StatusOr<ImageHeader> ProbePng(const std::vector<uint8_t>& b, const std::string& name) {

@@ -15,7 +15,7 @@
 // Without one: timestamp_ns = index / fps with a fixed fps, otherwise the
 // steady-clock time at which the frame was decoded.
 //
-// URI query (after '?', joined by '&'):
+// URI query (after '?', joined by '&'; the rules are capture/uri.h's):
 //   fps=<double>        fixed replay rate; 0 (default) = as fast as the app takes frames
 //   realtime=0|1        pace by the manifest's timestamps (needs a manifest)
 //   loop=0|1            start again at the first file instead of ending
@@ -68,10 +68,6 @@ struct FolderSourceOptions {
   Status Check() const;
 };
 
-// Splits "path?key=value&key=value" into the path and its query parameters.
-// kInvalidArgument for a parameter without '=' or a repeated key.
-Status SplitReplayLocation(const std::string& location, std::string* path,
-                           std::map<std::string, std::string>* query);
 // Parses "1/0/true/false/yes/no/on/off"; nullopt otherwise.
 std::optional<bool> ParseReplayBool(const std::string& text);
 

@@ -17,31 +17,36 @@ namespace viewsphere {
 
 namespace {
 
-// Parameter names per model, in COLMAP's order.
-struct ModelLayout {
-  const char* name;
-  const char* param_names;  // for messages: "fx,fy,cx,cy"
-  int num_params;
-  bool single_focal;        // f instead of fx,fy
-};
-
-constexpr std::array<ModelLayout, 5> kModels = {{
-    {"SIMPLE_PINHOLE", "f,cx,cy", 3, true},
-    {"PINHOLE", "fx,fy,cx,cy", 4, false},
-    {"SIMPLE_RADIAL", "f,cx,cy,k", 4, true},
-    {"RADIAL", "f,cx,cy,k1,k2", 5, true},
-    {"OPENCV", "fx,fy,cx,cy,k1,k2,p1,p2", 8, false},
+// Indexed by COLMAP's model id (COLMAP 3.8, src/base/camera_models.h).
+constexpr std::array<CameraModelInfo, 11> kCameraModels = {{
+    {0, "SIMPLE_PINHOLE", "f,cx,cy", 3, true, true},
+    {1, "PINHOLE", "fx,fy,cx,cy", 4, false, true},
+    {2, "SIMPLE_RADIAL", "f,cx,cy,k", 4, true, true},
+    {3, "RADIAL", "f,cx,cy,k1,k2", 5, true, true},
+    {4, "OPENCV", "fx,fy,cx,cy,k1,k2,p1,p2", 8, false, true},
+    {5, "OPENCV_FISHEYE", "fx,fy,cx,cy,k1,k2,k3,k4", 8, false, false},
+    {6, "FULL_OPENCV", "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,k5,k6", 12, false, false},
+    {7, "FOV", "fx,fy,cx,cy,omega", 5, false, false},
+    {8, "SIMPLE_RADIAL_FISHEYE", "f,cx,cy,k", 4, true, false},
+    {9, "RADIAL_FISHEYE", "f,cx,cy,k1,k2", 5, true, false},
+    {10, "THIN_PRISM_FISHEYE", "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,sx1,sy1", 12, false, false},
 }};
+static_assert([] {
+  for (size_t i = 0; i < kCameraModels.size(); ++i)
+    if (kCameraModels[i].colmap_id != static_cast<int>(i)) return false;
+  return true;
+}(), "kCameraModels must be indexed by COLMAP model id");
 
-const ModelLayout* FindModel(const std::string& name) {
-  for (const ModelLayout& m : kModels)
-    if (name == m.name) return &m;
-  return nullptr;
+// A model CameraIntrinsics computes with, or nullptr.
+const CameraModelInfo* FindModel(const std::string& name) {
+  const CameraModelInfo* m = FindCameraModel(name);
+  return m && m->supported ? m : nullptr;
 }
 
 std::string KnownModels() {
   std::string out;
-  for (const ModelLayout& m : kModels) out += (out.empty() ? "" : ", ") + std::string(m.name);
+  for (const CameraModelInfo& m : kCameraModels)
+    if (m.supported) out += (out.empty() ? "" : ", ") + std::string(m.name);
   return out;
 }
 
@@ -164,19 +169,19 @@ double CameraIntrinsics::fx() const {
 }
 
 double CameraIntrinsics::fy() const {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   VS_CHECK_MSG(m && static_cast<int>(params.size()) == m->num_params, "intrinsics fail Check(): " + model);
   return m->single_focal ? params[0] : params[1];
 }
 
 double CameraIntrinsics::cx() const {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   VS_CHECK_MSG(m && static_cast<int>(params.size()) == m->num_params, "intrinsics fail Check(): " + model);
   return m->single_focal ? params[1] : params[2];
 }
 
 double CameraIntrinsics::cy() const {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   VS_CHECK_MSG(m && static_cast<int>(params.size()) == m->num_params, "intrinsics fail Check(): " + model);
   return m->single_focal ? params[2] : params[3];
 }
@@ -190,7 +195,7 @@ cv::Matx33d CameraIntrinsics::OpenCvK() const {
 }
 
 std::vector<double> CameraIntrinsics::DistortionCoeffs() const {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   VS_CHECK_MSG(m && static_cast<int>(params.size()) == m->num_params, "intrinsics fail Check(): " + model);
   if (model == "SIMPLE_RADIAL") return {params[3], 0.0, 0.0, 0.0};
   if (model == "RADIAL") return {params[3], params[4], 0.0, 0.0};
@@ -212,7 +217,7 @@ CameraIntrinsics CameraIntrinsics::Scaled(int new_width, int new_height) const {
   CameraIntrinsics out = *this;
   out.width = new_width;
   out.height = new_height;
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   // Principal points scale exactly: COLMAP's pixel grid starts at the
   // image corner. Distortion acts on normalised coordinates and is unchanged.
   if (m->single_focal && std::abs(sx - sy) > 1e-12 * std::max(sx, sy)) {
@@ -238,7 +243,7 @@ CameraIntrinsics CameraIntrinsics::Scaled(int new_width, int new_height) const {
 }
 
 Status CameraIntrinsics::Check() const {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   if (!m)
     return Status(StatusCode::kInvalidArgument,
                   "unknown camera model '" + model + "'; use one of " + KnownModels());
@@ -261,8 +266,21 @@ Status CameraIntrinsics::Check() const {
   return Status::Ok();
 }
 
+std::span<const CameraModelInfo> CameraModels() { return kCameraModels; }
+
+const CameraModelInfo* FindCameraModel(std::string_view name) {
+  for (const CameraModelInfo& m : kCameraModels)
+    if (name == m.name) return &m;
+  return nullptr;
+}
+
+const CameraModelInfo* FindCameraModelById(int colmap_id) {
+  if (colmap_id < 0 || colmap_id >= static_cast<int>(kCameraModels.size())) return nullptr;
+  return &kCameraModels[static_cast<size_t>(colmap_id)];
+}
+
 int CameraModelNumParams(const std::string& model) {
-  const ModelLayout* m = FindModel(model);
+  const CameraModelInfo* m = FindModel(model);
   return m ? m->num_params : 0;
 }
 
@@ -276,7 +294,7 @@ StatusOr<CameraIntrinsics> ParseCameraParams(const std::string& spec, int width,
   CameraIntrinsics k;
   k.model = text.substr(0, space);
   for (char& c : k.model) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  const ModelLayout* m = FindModel(k.model);
+  const CameraModelInfo* m = FindModel(k.model);
   if (!m)
     return Status(StatusCode::kInvalidArgument,
                   prefix + "unknown camera model '" + text.substr(0, space) + "'; use one of " + KnownModels());

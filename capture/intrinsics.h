@@ -5,7 +5,9 @@
 #pragma once
 
 #include <optional>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -46,7 +48,27 @@ struct CameraIntrinsics {
   Status Check() const;
 };
 
-// Number of parameters of a COLMAP model, or 0 for an unknown name.
+// One of COLMAP's camera models (COLMAP 3.8, src/base/camera_models.h). The
+// single table of them: recon's Colmap* helpers read it too.
+struct CameraModelInfo {
+  int colmap_id;            // COLMAP's model id (cameras table, cameras.bin/txt)
+  const char* name;         // "SIMPLE_RADIAL"
+  const char* param_names;  // in COLMAP's order, for messages: "f,cx,cy,k"
+  int num_params;
+  bool single_focal;        // f instead of fx,fy
+  bool supported;           // CameraIntrinsics computes with it (the five models above)
+};
+// Every COLMAP 3.8 model, indexed by id (CameraModels()[i].colmap_id == i):
+// SIMPLE_PINHOLE 0, PINHOLE 1, SIMPLE_RADIAL 2, RADIAL 3, OPENCV 4,
+// OPENCV_FISHEYE 5, FULL_OPENCV 6, FOV 7, SIMPLE_RADIAL_FISHEYE 8,
+// RADIAL_FISHEYE 9, THIN_PRISM_FISHEYE 10.
+std::span<const CameraModelInfo> CameraModels();
+// The model of that name / COLMAP id, supported or not; nullptr when COLMAP has none.
+const CameraModelInfo* FindCameraModel(std::string_view name);
+const CameraModelInfo* FindCameraModelById(int colmap_id);
+
+// Number of parameters of a model CameraIntrinsics supports, or 0 for any
+// other name (also for COLMAP models it does not support, e.g. FULL_OPENCV).
 int CameraModelNumParams(const std::string& model);
 
 // Parses "PINHOLE fx,fy,cx,cy" (any model above). kInvalidArgument names the

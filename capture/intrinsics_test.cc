@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -73,6 +74,55 @@ TEST(CameraIntrinsicsTest, AccessorsFollowEachModelsParameterOrder) {
   EXPECT_EQ(CameraModelNumParams("OPENCV"), 8);
   EXPECT_EQ(CameraModelNumParams("RADIAL"), 5);
   EXPECT_EQ(CameraModelNumParams("FISHEYE_FOO"), 0);
+}
+
+// The one model table against COLMAP 3.8's numbering (src/base/camera_models.h:
+// kModelId, kModelName, kNumParams, kParamsInfo).
+TEST(CameraModelTableTest, AgreesWithColmapIdsAndParameterCounts) {
+  struct Colmap {
+    int id;
+    const char* name;
+    int num_params;
+    const char* params;
+  };
+  const Colmap kColmap[] = {
+      {0, "SIMPLE_PINHOLE", 3, "f,cx,cy"},
+      {1, "PINHOLE", 4, "fx,fy,cx,cy"},
+      {2, "SIMPLE_RADIAL", 4, "f,cx,cy,k"},
+      {3, "RADIAL", 5, "f,cx,cy,k1,k2"},
+      {4, "OPENCV", 8, "fx,fy,cx,cy,k1,k2,p1,p2"},
+      {5, "OPENCV_FISHEYE", 8, "fx,fy,cx,cy,k1,k2,k3,k4"},
+      {6, "FULL_OPENCV", 12, "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,k5,k6"},
+      {7, "FOV", 5, "fx,fy,cx,cy,omega"},
+      {8, "SIMPLE_RADIAL_FISHEYE", 4, "f,cx,cy,k"},
+      {9, "RADIAL_FISHEYE", 5, "f,cx,cy,k1,k2"},
+      {10, "THIN_PRISM_FISHEYE", 12, "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,sx1,sy1"},
+  };
+  ASSERT_EQ(CameraModels().size(), std::size(kColmap));
+  for (const Colmap& c : kColmap) {
+    const CameraModelInfo& m = CameraModels()[static_cast<size_t>(c.id)];
+    EXPECT_EQ(m.colmap_id, c.id) << c.name;
+    EXPECT_STREQ(m.name, c.name);
+    EXPECT_EQ(m.num_params, c.num_params) << c.name;
+    EXPECT_STREQ(m.param_names, c.params) << c.name;
+    // The name list says whether the model has one focal length.
+    EXPECT_EQ(m.single_focal, std::string(c.params).rfind("f,", 0) == 0) << c.name;
+    // Counted from the names too.
+    const std::string names = c.params;
+    EXPECT_EQ(m.num_params, 1 + std::count(names.begin(), names.end(), ',')) << c.name;
+    ASSERT_EQ(FindCameraModel(c.name), &m);
+    ASSERT_EQ(FindCameraModelById(c.id), &m);
+    // CameraIntrinsics computes with the first five; the rest are known by name only.
+    EXPECT_EQ(m.supported, c.id <= 4) << c.name;
+    EXPECT_EQ(CameraModelNumParams(c.name), m.supported ? c.num_params : 0) << c.name;
+  }
+  EXPECT_EQ(FindCameraModel("FISHEYE_FOO"), nullptr);
+  EXPECT_EQ(FindCameraModel("pinhole"), nullptr);  // COLMAP's names are upper case
+  EXPECT_EQ(FindCameraModelById(-1), nullptr);
+  EXPECT_EQ(FindCameraModelById(11), nullptr);
+  // A model COLMAP has but CameraIntrinsics does not is refused by name.
+  EXPECT_NE(Make("FULL_OPENCV", std::vector<double>(12, 1.0)).Check().message().find("unknown camera model"),
+            std::string::npos);
 }
 
 TEST(CameraIntrinsicsTest, CheckRejectsBadValuesWithReasons) {

@@ -17,7 +17,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "capture/folder_source.h"
+#include "capture/folder_source.h"  // DecodeImageInto
+#include "capture/uri.h"
 
 namespace viewsphere {
 
@@ -734,24 +735,23 @@ Backend MakeLibcameraBackend() {
   backend.built = true;
   backend.enumerate = EnumerateLibcameraCameras;
   backend.create = [](const std::string& location) -> StatusOr<std::unique_ptr<FrameSource>> {
-    std::string id;
-    std::map<std::string, std::string> query;
-    VS_RETURN_IF_ERROR(SplitReplayLocation(location, &id, &query));
+    StatusOr<UriLocation> uri = ParseUriLocation("libcamera", location);
+    if (!uri.ok()) return uri.status();
+    const std::string& id = uri->path;
     if (id.empty())
       return Status(StatusCode::kInvalidArgument,
                     "libcamera: needs a camera id or index, e.g. libcamera:0 (`viewsphere cameras` lists them)");
+    VS_RETURN_IF_ERROR(uri->RejectUnknownKeys({"role"}));
     lc::StreamRole role = lc::StreamRole::Viewfinder;
-    for (const auto& [key, value] : query) {
-      if (key != "role")
-        return Status(StatusCode::kInvalidArgument,
-                      "unknown option '" + key + "' in libcamera:" + location + "; known: role");
+    for (const UriParam& param : uri->params) {
+      const std::string& value = param.value;
       if (value == "viewfinder") role = lc::StreamRole::Viewfinder;
       else if (value == "still") role = lc::StreamRole::StillCapture;
       else if (value == "video") role = lc::StreamRole::VideoRecording;
       else if (value == "raw") role = lc::StreamRole::Raw;
       else
-        return Status(StatusCode::kInvalidArgument,
-                      "role=" + value + " in libcamera:" + location + " is not one of viewfinder, still, video, raw");
+        return Status(StatusCode::kInvalidArgument, "role=" + value + " in '" + uri->uri() +
+                                                        "' is not one of viewfinder, still, video, raw");
     }
     return std::unique_ptr<FrameSource>(new LibcameraSource(id, role));
   };

@@ -7,6 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 
 const char* QualityVerdictName(QualityVerdict verdict) {
@@ -53,15 +55,6 @@ cv::Mat AnalysisGray(const cv::Mat& image, int analysis_width) {
   cv::Mat resized;
   cv::resize(gray, resized, cv::Size(analysis_width, height), 0, 0, scale < 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
   return resized;
-}
-
-double Median(std::vector<double> values) {
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid), values.end());
-  if (values.size() % 2 == 1) return values[mid];
-  const double upper = values[mid];
-  const double lower = *std::max_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid));
-  return 0.5 * (lower + upper);
 }
 
 std::string Format(const char* format, double value) {

@@ -23,6 +23,7 @@ std::string Describe(const CameraIntrinsics& k) {
 
 bool SameIntrinsics(const CameraIntrinsics& a, const CameraIntrinsics& b) {
   if (a.model != b.model || a.params.size() != b.params.size()) return false;
+  if (!a.Check().ok() || !b.Check().ok()) return false;  // Scaled() needs valid ones
   CameraIntrinsics scaled = b.width == a.width && b.height == a.height ? b : b.Scaled(a.width, a.height);
   for (size_t i = 0; i < a.params.size(); ++i)
     if (std::abs(a.params[i] - scaled.params[i]) > 1e-6 * std::max(1.0, std::abs(a.params[i]))) return false;
@@ -258,8 +259,8 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     if (next.code() == StatusCode::kEndOfStream) break;
     if (!next.ok()) {
       if (source->state() == SourceState::kStreaming && RecoverableFrameError(next)) {
-        warn("viewsphere: " + next.ToString());
-        if (replay) summary.bad_inputs.push_back(next.message());
+        warn("viewsphere: " + EscapeNonUtf8(next.ToString()));
+        if (replay) summary.bad_inputs.push_back(EscapeNonUtf8(next.message()));
         continue;
       }
       end_status = next;
@@ -268,7 +269,9 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     last_frame_ns = SteadyNowNs();
     ++summary.frames_seen;
     if (events.on_frame) events.on_frame(frame);
-    const std::string label = !frame.source_name.empty() ? frame.source_name : "#" + std::to_string(frame.sequence);
+    // Names of replayed files may be any bytes: messages show them escaped.
+    const std::string label =
+        !frame.source_name.empty() ? EscapeNonUtf8(frame.source_name) : "#" + std::to_string(frame.sequence);
 
     if (first_frame) {
       first_frame = false;
@@ -355,6 +358,17 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
       continue;
     }
     last_rejection.clear();
+    if (!IsValidUtf8(frame.source_name)) {
+      // The session's JSON files hold only UTF-8 (the store refuses the
+      // name): the file is skipped like an unreadable one and the rest recorded.
+      const std::string message = "replayed file '" + label +
+                                  "' was skipped: its name is not valid UTF-8 (\\xNN marks the bytes that are not), "
+                                  "and the session's JSON files hold only UTF-8 text; rename it to a UTF-8 name (e.g. "
+                                  "with convmv) and continue the session to add it";
+      warn("viewsphere: " + message);
+      if (replay) summary.bad_inputs.push_back(message);
+      continue;
+    }
 
     ShotInput shot;
     shot.image = frame.image;
@@ -378,7 +392,7 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     last_shot_ns = clock_ns;
     if (options.keys) due = false;
     info("shot " + std::to_string(saved.id) + (target_total > 0 ? "/" + std::to_string(target_total) : "") +
-         " saved " + saved.file + (frame.source_name.empty() ? "" : " from " + frame.source_name) + " (sharpness " +
+         " saved " + saved.file + (frame.source_name.empty() ? "" : " from " + label) + " (sharpness " +
          Fixed(report.relative_sharpness, 2) + ")");
     if (events.on_store) {
       end_status = events.on_store(store.get(), &saved, false);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/session_store.h"
@@ -475,6 +476,98 @@ TEST(SessionRecorderTest, OptionsCheck) {
   bad.camera_params = "PINHOLE 1,1,1,1";
   bad.calibration_file = "c.json";
   EXPECT_FALSE(bad.Check().ok());
+}
+
+// Writes real image files `names` (textured, a few pixels apart) into a new folder.
+std::string WriteImageFolder(const std::string& folder, const std::vector<std::string>& names) {
+  fs::create_directories(folder);
+  int shift = 0;
+  for (const std::string& name : names) {
+    EXPECT_TRUE(cv::imwrite(folder + "/" + name, Sharp(shift)));
+    shift += 3;
+  }
+  return folder;
+}
+
+SourceRegistry FolderRegistry() {
+  SourceRegistry registry;
+  registry.Register(MakeFolderBackend());
+  return registry;
+}
+
+TEST(SessionRecorderTest, ReplayedFileWhoseNameIsNotUtf8IsSkippedClearly) {
+  TempDir tmp;
+  const std::string folder = WriteImageFolder(tmp.Sub("photos"), {"a.jpg", "img\xff.jpg", "c.jpg"});
+  ASSERT_TRUE(fs::exists(folder + "/img\xff.jpg"));
+  Captured out;
+  RecordSummary summary = RecordShots(Options("folder:" + folder, tmp.Sub("s")), FolderRegistry(), out.Events());
+  EXPECT_EQ(summary.shots_saved, 2);
+  EXPECT_EQ(summary.status.code(), StatusCode::kCorrupt) << summary.status.ToString();
+  ASSERT_EQ(summary.bad_inputs.size(), 1u);
+  const std::string& message = summary.bad_inputs[0];
+  EXPECT_NE(message.find("img\\xff.jpg"), std::string::npos) << message;
+  EXPECT_NE(message.find("not valid UTF-8"), std::string::npos) << message;
+  EXPECT_NE(message.find("rename"), std::string::npos) << message;
+  EXPECT_TRUE(out.WarningHas("img\\xff.jpg"));
+  SessionSnapshot snap = VerifySession(tmp.Sub("s"));
+  EXPECT_TRUE(snap.status().ok()) << snap.status().ToString();
+  EXPECT_TRUE(snap.problems.empty());
+  ASSERT_EQ(snap.shots.size(), 2u);
+  EXPECT_EQ(snap.shots[0].source_name, "a.jpg");
+  EXPECT_EQ(snap.shots[1].source_name, "c.jpg");
+
+  // A session folder whose name is not UTF-8 records as any other.
+  RecordSummary odd_session =
+      RecordShots(Options("folder:" + folder, tmp.Sub("s\xff")), FolderRegistry(), Captured().Events());
+  EXPECT_EQ(odd_session.shots_saved, 2);
+  EXPECT_TRUE(VerifySession(tmp.Sub("s\xff")).status().ok());
+
+  // A replayed folder whose own name is not UTF-8 is named in the session's
+  // header: refused before anything is written.
+  const std::string odd_folder = WriteImageFolder(tmp.Sub("ph\xf6tos"), {"a.jpg", "b.jpg"});
+  RecordSummary refused =
+      RecordShots(Options("folder:" + odd_folder, tmp.Sub("t")), FolderRegistry(), Captured().Events());
+  EXPECT_EQ(refused.status.code(), StatusCode::kInvalidArgument) << refused.status.ToString();
+  EXPECT_NE(refused.status.message().find("ph\\xf6tos"), std::string::npos) << refused.status.message();
+  EXPECT_NE(refused.status.message().find("not valid UTF-8"), std::string::npos) << refused.status.message();
+  EXPECT_EQ(refused.shots_saved, 0);
+  EXPECT_FALSE(SessionStore::Exists(tmp.Sub("t")));
+}
+
+TEST(SessionRecorderTest, ContinuingASessionWithBadValuesFailsClearly) {
+  TempDir tmp;
+  const std::string dir = tmp.Sub("s");
+  SourceRegistry registry = ScriptedRegistry({FrameStep(Sharp(0)), FrameStep(Sharp(1)), FrameStep(Sharp(2))});
+  RecordOptions first = Options("replay:x", dir);
+  first.camera_params = "PINHOLE 300,300,160,120";
+  first.count = 1;
+  ASSERT_TRUE(RecordShots(first, registry, {}).status.ok());
+  const std::string good = viewsphere_test::ReadText(dir + "/session.json");
+  struct Case {
+    std::string pointer;
+    nlohmann::json value;
+    std::string field;
+  };
+  for (const Case& c : std::vector<Case>{{"/intrinsics/params/0", 0.0, "intrinsics"},
+                                         {"/intrinsics/params", nlohmann::json({300.0, 160.0}), "intrinsics"},
+                                         {"/intrinsics/width", "abc", "intrinsics.width"},
+                                         {"/shots/0/width", -320, "shots[0].width"},
+                                         {"/options/app", "x", "options.app"}}) {
+    SCOPED_TRACE(c.pointer);
+    nlohmann::json m = nlohmann::json::parse(good);
+    m[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    viewsphere_test::WriteBytes(dir + "/session.json", m.dump(2));
+    RecordSummary summary = RecordShots(Options("replay:x", dir), registry, {});
+    EXPECT_EQ(summary.status.code(), StatusCode::kCorrupt) << summary.status.ToString();
+    EXPECT_NE(summary.status.message().find("session.json"), std::string::npos) << summary.status.message();
+    EXPECT_NE(summary.status.message().find(c.field), std::string::npos) << summary.status.message();
+    EXPECT_EQ(summary.shots_saved, 0);
+    EXPECT_TRUE(fs::exists(dir + "/shots/0001.jpg"));
+  }
+  viewsphere_test::WriteBytes(dir + "/session.json", good);
+  RecordSummary again = RecordShots(Options("replay:x", dir), registry, {});
+  EXPECT_TRUE(again.status.ok()) << again.status.ToString();
+  EXPECT_EQ(again.session_shots, 4);
 }
 
 }  // namespace

@@ -8,10 +8,13 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <limits>
 #include <set>
+#include <stdexcept>
 #include <utility>
 
 #include <opencv2/imgcodecs.hpp>
@@ -26,6 +29,19 @@ constexpr const char* kLockName = ".lock";
 constexpr const char* kShotsDir = "shots";
 constexpr const char* kTempSuffix = ".tmp";
 constexpr const char* kFormatName = "viewsphere-session";
+
+// session.json and journal.jsonl are read whole. A shot line is ~600 bytes,
+// so this is hundreds of thousands of shots; anything larger is not ours and
+// is reported instead of being read into memory.
+constexpr uint64_t kMaxMetadataFileBytes = uint64_t{256} << 20;
+
+// Shot ids are 1..kMaxShotId: at most 9 digits in a shot file name, and
+// next_shot_id() cannot overflow an int.
+constexpr int kMaxShotId = 999999999;
+
+// ReadFile results that are not errnos.
+constexpr int kNotRegularFile = -1;  // a folder, FIFO or device where a file belongs
+constexpr int kFileTooLarge = -2;    // larger than the limit given to ReadFile
 
 std::string JoinPath(const std::string& a, const std::string& b) {
   if (a.empty()) return b;
@@ -67,8 +83,28 @@ std::string Fnv1a64Hex(const uint8_t* data, size_t size) {
   return buf;
 }
 
+bool IsSymlink(const std::string& path) {
+  struct stat st{};
+  return ::lstat(path.c_str(), &st) == 0 && S_ISLNK(st.st_mode);
+}
+
+std::string SymlinkMessage(const std::string& path) {
+  return path + " is a symbolic link, and a session's own files and folders must not be links (one planted in a "
+                "session could redirect its writes outside it): remove the link, or replace it with the file it "
+                "points to";
+}
+
+std::string SizeText(uint64_t bytes) {
+  if (bytes >= (uint64_t{1} << 30) && bytes % (uint64_t{1} << 30) == 0) return std::to_string(bytes >> 30) + " GiB";
+  return std::to_string(bytes >> 20) + " MiB";
+}
+
 // Turns an errno from writing `path` into a Status that says what to do.
 Status WriteError(int err, const std::string& path, const std::string& session_dir) {
+  if (err == ELOOP && IsSymlink(path)) return Status(StatusCode::kCorrupt, SymlinkMessage(path));
+  if (err == kNotRegularFile)
+    return Status(StatusCode::kCorrupt, path + " is not a regular file (a folder, FIFO or device is in its place); "
+                                               "move it out of the session folder");
   if (err == ENOSPC || err == EDQUOT)
     return Status(StatusCode::kNoSpace, "no space left on the device while writing " + path +
                                             "; free some space or choose another --session directory "
@@ -91,25 +127,64 @@ int FsyncDirPath(const std::string& path) {
   return err;
 }
 
-// Reads a whole file; returns 0 or an errno.
-int ReadFile(const std::string& path, std::string* out) {
-  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return errno;
+// Reads what is left of `fd` into `out`, at most `max_bytes` (more: kFileTooLarge).
+int ReadFd(int fd, uint64_t max_bytes, std::string* out) {
   out->clear();
   char buf[1 << 16];
   for (;;) {
     ssize_t n = ::read(fd, buf, sizeof(buf));
     if (n < 0) {
       if (errno == EINTR) continue;
-      int err = errno;
-      ::close(fd);
-      return err;
+      return errno;
     }
-    if (n == 0) break;
+    if (n == 0) return 0;
+    if (out->size() + static_cast<size_t>(n) > max_bytes) return kFileTooLarge;
     out->append(buf, static_cast<size_t>(n));
   }
+}
+
+// Opens a regular file for reading (never blocking on a FIFO); with
+// `follow_links` false a symbolic link fails with ELOOP. Returns the fd, or
+// -1 with `*err` set (an errno or kNotRegularFile); `*size` is its size.
+int OpenForRead(const std::string& path, bool follow_links, uint64_t* size, int* err) {
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK | (follow_links ? 0 : O_NOFOLLOW));
+  if (fd < 0) {
+    *err = errno;
+    return -1;
+  }
+  struct stat st{};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    *err = S_ISREG(st.st_mode) ? errno : kNotRegularFile;
+    ::close(fd);
+    return -1;
+  }
+  *size = static_cast<uint64_t>(st.st_size);
+  return fd;
+}
+
+// Reads a whole session file (session.json, journal.jsonl) without following
+// a symbolic link; returns 0, an errno, kNotRegularFile or kFileTooLarge.
+int ReadFile(const std::string& path, std::string* out, uint64_t max_bytes = kMaxMetadataFileBytes) {
+  out->clear();
+  uint64_t size = 0;
+  int err = 0;
+  int fd = OpenForRead(path, /*follow_links=*/false, &size, &err);
+  if (fd < 0) return err;
+  err = size > max_bytes ? kFileTooLarge : ReadFd(fd, max_bytes, out);
   ::close(fd);
-  return 0;
+  if (err != 0) out->clear();
+  return err;
+}
+
+// Words for a ReadFile result other than 0.
+std::string ReadErrorText(int err, const std::string& path, uint64_t max_bytes = kMaxMetadataFileBytes) {
+  if (err == ELOOP && IsSymlink(path)) return SymlinkMessage(path);
+  if (err == kNotRegularFile)
+    return path + " is not a regular file (a folder, FIFO or device is in its place); restore it from a backup";
+  if (err == kFileTooLarge)
+    return path + " is larger than " + SizeText(max_bytes) +
+           ", more than viewsphere ever writes there: it was replaced or damaged; restore it from a backup";
+  return "cannot read " + path + ": " + std::strerror(err) + "; check the disk and permissions";
 }
 
 bool IsDirectory(const std::string& path) {
@@ -135,14 +210,82 @@ std::vector<std::string> ListDir(const std::string& path) {
   return names;
 }
 
-// Id of a shot file name "NNNN.jpg" (4+ digits), or 0.
+// Id of a shot file name exactly as ShotFileName() writes it ("0012.jpg"), or 0.
 int ShotIdFromName(const std::string& name) {
   if (!EndsWith(name, ".jpg")) return 0;
   std::string digits = name.substr(0, name.size() - 4);
   if (digits.size() < 4 || digits.size() > 9) return 0;
   for (char c : digits)
     if (c < '0' || c > '9') return 0;
-  return std::stoi(digits);
+  const int id = std::stoi(digits);
+  return id > 0 && ShotFileName(id) == std::string(kShotsDir) + "/" + name ? id : 0;
+}
+
+// ---- UTF-8 -----------------------------------------------------------------
+
+// Length of the well-formed UTF-8 sequence at s[i] (RFC 3629: no overlong
+// forms, no surrogates, at most U+10FFFF), or 0.
+size_t Utf8SequenceLength(std::string_view s, size_t i) {
+  const auto byte = [&s](size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = byte(i);
+  if (c < 0x80) return 1;
+  size_t n = 0;
+  unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the second byte
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  if (byte(i + 1) < lo || byte(i + 1) > hi) return 0;
+  for (size_t k = 2; k < n; ++k)
+    if (byte(i + k) < 0x80 || byte(i + k) > 0xBF) return 0;
+  return n;
+}
+
+// The first field of `j` (a path like "camera.model", "options.app.folder",
+// object keys included) holding text that is not UTF-8, with that text.
+std::optional<std::pair<std::string, std::string>> FirstNonUtf8(const nlohmann::json& j, const std::string& path) {
+  if (j.is_string()) {
+    const std::string& text = j.get_ref<const std::string&>();
+    if (!IsValidUtf8(text)) return std::make_pair(path, text);
+  } else if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      const std::string field = path.empty() ? it.key() : path + "." + it.key();
+      if (!IsValidUtf8(it.key())) return std::make_pair(field, it.key());
+      if (auto found = FirstNonUtf8(it.value(), field)) return found;
+    }
+  } else if (j.is_array()) {
+    for (size_t i = 0; i < j.size(); ++i)
+      if (auto found = FirstNonUtf8(j[i], path + "[" + std::to_string(i) + "]")) return found;
+  }
+  return std::nullopt;
+}
+
+Status NotUtf8(const std::string& what, const std::string& text) {
+  return Status(StatusCode::kInvalidArgument,
+                what + " is not valid UTF-8: '" + EscapeNonUtf8(text) + "' (\\xNN marks the bytes that are not), and "
+                "the session's JSON files hold only UTF-8 text; if it comes from a file or folder name, rename that "
+                "file or folder to a UTF-8 name (e.g. with convmv) and try again");
+}
+
+// nlohmann::json::dump throws (type_error 316) on text that is not UTF-8.
+// What the store writes is checked before it gets here; this keeps any
+// other slip a Status.
+StatusOr<std::string> DumpJson(const nlohmann::json& j, int indent, const std::string& path) {
+  try {
+    return j.dump(indent);
+  } catch (const std::exception& e) {
+    return Status(StatusCode::kInvalidArgument, "cannot write " + path + ": " + e.what());
+  }
 }
 
 // ---- JSON ------------------------------------------------------------------
@@ -151,72 +294,276 @@ nlohmann::json ControlValueToJson(const ControlValue& value) {
   return std::visit([](const auto& v) { return nlohmann::json(v); }, value);
 }
 
-ControlValue ControlValueFromJson(const nlohmann::json& j) {
+// A value of session.json or a journal line that is missing, of the wrong
+// type or out of range; the message names the field ("shots[2].width").
+class FieldError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+std::string FieldPath(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+
+// A short form of `value` for messages.
+std::string ShortDump(const nlohmann::json& value) {
+  std::string text = value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  if (text.size() > 60) text = text.substr(0, 57) + "...";
+  return text;
+}
+
+[[noreturn]] void BadField(const std::string& field, const std::string& expected, const nlohmann::json& got) {
+  throw FieldError("field \"" + field + "\" must be " + expected + ", got " + ShortDump(got));
+}
+
+const nlohmann::json* Find(const nlohmann::json& object, const std::string& key) {
+  auto it = object.find(key);
+  return it == object.end() ? nullptr : &*it;
+}
+
+const nlohmann::json& Require(const nlohmann::json& object, const std::string& path, const std::string& key) {
+  const nlohmann::json* value = Find(object, key);
+  if (!value) throw FieldError("field \"" + FieldPath(path, key) + "\" is missing");
+  return *value;
+}
+
+void ExpectObject(const nlohmann::json& value, const std::string& field) {
+  if (!value.is_object()) BadField(field, "an object", value);
+}
+
+std::string StringValue(const nlohmann::json& value, const std::string& field) {
+  if (!value.is_string()) BadField(field, "a string", value);
+  return value.get<std::string>();
+}
+
+std::string GetString(const nlohmann::json& object, const std::string& path, const std::string& key) {
+  return StringValue(Require(object, path, key), FieldPath(path, key));
+}
+
+std::string GetString(const nlohmann::json& object, const std::string& path, const std::string& key,
+                      const std::string& fallback) {
+  const nlohmann::json* value = Find(object, key);
+  return value ? StringValue(*value, FieldPath(path, key)) : fallback;
+}
+
+std::string RangeText(int64_t min, int64_t max) {
+  if (min == 1 && max == std::numeric_limits<int>::max()) return "a positive integer";
+  if (min == 0 && max == std::numeric_limits<int64_t>::max()) return "an integer >= 0";
+  if ((min == std::numeric_limits<int64_t>::min() && max == std::numeric_limits<int64_t>::max()) ||
+      (min == std::numeric_limits<int>::min() && max == std::numeric_limits<int>::max()))
+    return "an integer";
+  return "an integer from " + std::to_string(min) + " to " + std::to_string(max);
+}
+
+int64_t IntegerValue(const nlohmann::json& value, const std::string& field, int64_t min, int64_t max) {
+  if (!value.is_number_integer()) BadField(field, RangeText(min, max), value);
+  if (value.is_number_unsigned()) {
+    const uint64_t v = value.get<uint64_t>();
+    if (v > static_cast<uint64_t>(max)) BadField(field, RangeText(min, max), value);
+    return static_cast<int64_t>(v);
+  }
+  const int64_t v = value.get<int64_t>();
+  if (v < min || v > max) BadField(field, RangeText(min, max), value);
+  return v;
+}
+
+int64_t GetInteger(const nlohmann::json& object, const std::string& path, const std::string& key, int64_t min,
+                   int64_t max) {
+  return IntegerValue(Require(object, path, key), FieldPath(path, key), min, max);
+}
+
+int64_t GetInteger(const nlohmann::json& object, const std::string& path, const std::string& key, int64_t min,
+                   int64_t max, int64_t fallback) {
+  const nlohmann::json* value = Find(object, key);
+  return value ? IntegerValue(*value, FieldPath(path, key), min, max) : fallback;
+}
+
+int GetInt(const nlohmann::json& object, const std::string& path, const std::string& key, int min = 1) {
+  return static_cast<int>(GetInteger(object, path, key, min, std::numeric_limits<int>::max()));
+}
+
+uint64_t GetUnsigned(const nlohmann::json& object, const std::string& path, const std::string& key) {
+  const nlohmann::json& value = Require(object, path, key);
+  if (!value.is_number_unsigned()) BadField(FieldPath(path, key), "an integer >= 0", value);
+  return value.get<uint64_t>();
+}
+
+// A number; null (how the store writes NaN and infinities) gives `null_value`.
+double GetNumber(const nlohmann::json& object, const std::string& path, const std::string& key, double fallback,
+                 double null_value = std::numeric_limits<double>::quiet_NaN()) {
+  const nlohmann::json* value = Find(object, key);
+  if (!value) return fallback;
+  if (value->is_null()) return null_value;
+  if (!value->is_number()) BadField(FieldPath(path, key), "a number", *value);
+  return value->get<double>();
+}
+
+bool GetBool(const nlohmann::json& object, const std::string& path, const std::string& key, bool fallback) {
+  const nlohmann::json* value = Find(object, key);
+  if (!value) return fallback;
+  if (!value->is_boolean()) BadField(FieldPath(path, key), "true or false", *value);
+  return value->get<bool>();
+}
+
+ControlValue ControlValueFromJson(const nlohmann::json& j, const std::string& field) {
   if (j.is_boolean()) return j.get<bool>();
-  if (j.is_number_integer()) return j.get<int64_t>();
+  if (j.is_number_integer() && !j.is_number_unsigned()) return j.get<int64_t>();
+  if (j.is_number_unsigned() && j.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<int64_t>::max()))
+    return static_cast<int64_t>(j.get<uint64_t>());
   if (j.is_number()) return j.get<double>();
   if (j.is_string()) return j.get<std::string>();
-  throw std::runtime_error("control value " + j.dump() + " is not a bool, number or string");
+  BadField(field, "a bool, number or string", j);
+}
+
+// The options a session was recorded with (session.json "options"): any
+// object, but the keys the recorder (RecordOptions::ToJson) and the commands
+// (the "app" object of replay, capture and demo) write, and that `viewsphere
+// resume` reads back, must have their types.
+void CheckOptionsJson(const nlohmann::json& options) {
+  ExpectObject(options, "options");
+  const std::string path = "options";
+  for (const char* key : {"camera", "camera_params", "calibration", "pixel_format"})
+    (void)GetString(options, path, key, "");
+  for (const char* key : {"interval_s", "lens_focal_mm", "fps"}) {
+    const nlohmann::json* value = Find(options, key);
+    if (value && !value->is_number()) BadField(FieldPath(path, key), "a number", *value);
+  }
+  for (const char* key : {"count", "width", "height"})
+    (void)GetInteger(options, path, key, 0, std::numeric_limits<int>::max(), 0);
+  (void)GetInteger(options, path, "jpeg_quality", 1, 100, 95);
+  for (const char* key : {"lock_controls", "keys"}) (void)GetBool(options, path, key, false);
+  if (const nlohmann::json* motion = Find(options, "check_motion");
+      motion && !motion->is_boolean() && *motion != nlohmann::json("auto"))
+    BadField("options.check_motion", "true, false or \"auto\"", *motion);
+  if (const nlohmann::json* quality = Find(options, "quality")) {
+    ExpectObject(*quality, "options.quality");
+    for (auto it = quality->begin(); it != quality->end(); ++it)
+      if (!it.value().is_number()) BadField("options.quality." + it.key(), "a number", it.value());
+  }
+  const nlohmann::json* app = Find(options, "app");
+  if (!app) return;
+  const std::string app_path = "options.app";
+  ExpectObject(*app, app_path);
+  for (const char* key : {"command", "folder", "object"}) (void)GetString(*app, app_path, key, "");
+  for (const char* key : {"strict", "quality_gate", "guided"}) (void)GetBool(*app, app_path, key, false);
+  for (const char* key : {"seed", "person_seed"})
+    if (const nlohmann::json* value = Find(*app, key); value && !value->is_number_unsigned())
+      BadField(FieldPath(app_path, key), "an integer >= 0", *value);
+  for (const char* key : {"width", "height"})
+    (void)GetInteger(*app, app_path, key, 1, std::numeric_limits<int>::max(), 1);
+  (void)GetInteger(*app, app_path, "max_shots", 0, std::numeric_limits<int>::max(), 0);
+  if (const nlohmann::json* focal = Find(*app, "focal_px");
+      focal && !(focal->is_number() && focal->get<double>() > 0.0))
+    BadField("options.app.focal_px", "a number > 0", *focal);
 }
 
 CameraIntrinsics IntrinsicsFromJson(const nlohmann::json& j) {
+  const std::string path = "intrinsics";
+  ExpectObject(j, path);
   CameraIntrinsics k;
-  k.model = j.at("model").get<std::string>();
-  k.width = j.at("width").get<int>();
-  k.height = j.at("height").get<int>();
-  k.params = j.at("params").get<std::vector<double>>();
-  k.source = j.value("source", std::string());
+  k.model = GetString(j, path, "model");
+  k.width = static_cast<int>(
+      GetInteger(j, path, "width", std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+  k.height = static_cast<int>(
+      GetInteger(j, path, "height", std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+  const nlohmann::json& params = Require(j, path, "params");
+  if (!params.is_array()) BadField("intrinsics.params", "an array of numbers", params);
+  for (size_t i = 0; i < params.size(); ++i) {
+    if (!params[i].is_number())
+      BadField("intrinsics.params[" + std::to_string(i) + "]", "a finite number", params[i]);
+    k.params.push_back(params[i].get<double>());
+  }
+  k.source = GetString(j, path, "source", "");
+  if (Status check = k.Check(); !check.ok())
+    throw FieldError("field \"intrinsics\" is invalid: " + check.message());
   return k;
 }
 
 SessionHeader HeaderFromJson(const nlohmann::json& j) {
   SessionHeader h;
-  h.created = j.at("created").get<std::string>();
-  const nlohmann::json& cam = j.at("camera");
-  h.camera.uri = cam.at("uri").get<std::string>();
-  h.camera.backend = cam.value("backend", std::string());
-  h.camera.model = cam.value("model", std::string());
-  h.camera.serial = cam.value("serial", std::string());
-  h.camera.pixel_pitch_um = cam.value("pixel_pitch_um", 0.0);
-  if (j.contains("intrinsics") && !j.at("intrinsics").is_null()) h.intrinsics = IntrinsicsFromJson(j.at("intrinsics"));
-  if (j.contains("locked_controls"))
-    for (const auto& [name, value] : j.at("locked_controls").items()) h.locked_controls[name] = ControlValueFromJson(value);
-  if (j.contains("options")) h.options = j.at("options");
+  h.created = GetString(j, "", "created");
+  const nlohmann::json& cam = Require(j, "", "camera");
+  ExpectObject(cam, "camera");
+  h.camera.uri = GetString(cam, "camera", "uri");
+  h.camera.backend = GetString(cam, "camera", "backend", "");
+  h.camera.model = GetString(cam, "camera", "model", "");
+  h.camera.serial = GetString(cam, "camera", "serial", "");
+  h.camera.pixel_pitch_um = GetNumber(cam, "camera", "pixel_pitch_um", 0.0, 0.0);
+  if (!(h.camera.pixel_pitch_um >= 0.0))
+    BadField("camera.pixel_pitch_um", "a number >= 0 (0: unknown)", cam.at("pixel_pitch_um"));
+  if (const nlohmann::json* k = Find(j, "intrinsics"); k && !k->is_null()) h.intrinsics = IntrinsicsFromJson(*k);
+  if (const nlohmann::json* controls = Find(j, "locked_controls")) {
+    ExpectObject(*controls, "locked_controls");
+    for (auto it = controls->begin(); it != controls->end(); ++it)
+      h.locked_controls[it.key()] = ControlValueFromJson(it.value(), "locked_controls." + it.key());
+  }
+  if (const nlohmann::json* options = Find(j, "options"); options && !options->is_null()) {
+    CheckOptionsJson(*options);
+    h.options = *options;
+  }
   return h;
 }
 
-ShotRecord ShotFromJson(const nlohmann::json& j) {
+// `path`: where the shot is ("shots[2]" in session.json, "shot" in a journal line).
+ShotRecord ShotFromJson(const nlohmann::json& j, const std::string& path) {
+  ExpectObject(j, path);
   ShotRecord s;
-  s.id = j.at("id").get<int>();
-  s.file = j.at("file").get<std::string>();
-  s.timestamp_ns = j.value("timestamp_ns", int64_t{0});
-  s.saved_at = j.value("saved_at", std::string());
-  s.width = j.at("width").get<int>();
-  s.height = j.at("height").get<int>();
-  if (j.contains("quality")) {
-    const nlohmann::json& q = j.at("quality");
-    s.quality.verdict = q.value("verdict", std::string("accept"));
-    s.quality.sharpness = q.value("sharpness", 0.0);
-    s.quality.relative_sharpness = q.value("relative_sharpness", 1.0);
-    s.quality.clipped_high = q.value("clipped_high", 0.0);
-    s.quality.clipped_low = q.value("clipped_low", 0.0);
-    s.quality.motion_px = q.value("motion_px", 0.0);
+  s.id = static_cast<int>(GetInteger(j, path, "id", 1, kMaxShotId));
+  s.file = GetString(j, path, "file");
+  s.timestamp_ns = GetInteger(j, path, "timestamp_ns", std::numeric_limits<int64_t>::min(),
+                              std::numeric_limits<int64_t>::max(), 0);
+  s.saved_at = GetString(j, path, "saved_at", "");
+  s.width = GetInt(j, path, "width");
+  s.height = GetInt(j, path, "height");
+  if (const nlohmann::json* q = Find(j, "quality")) {
+    const std::string qpath = FieldPath(path, "quality");
+    ExpectObject(*q, qpath);
+    s.quality.verdict = GetString(*q, qpath, "verdict", "accept");
+    s.quality.sharpness = GetNumber(*q, qpath, "sharpness", 0.0);
+    s.quality.relative_sharpness = GetNumber(*q, qpath, "relative_sharpness", 1.0);
+    s.quality.clipped_high = GetNumber(*q, qpath, "clipped_high", 0.0);
+    s.quality.clipped_low = GetNumber(*q, qpath, "clipped_low", 0.0);
+    s.quality.motion_px = GetNumber(*q, qpath, "motion_px", 0.0);
   }
-  std::string status = j.at("status").get<std::string>();
+  const std::string status = GetString(j, path, "status");
   std::optional<ShotStatus> parsed = ParseShotStatus(status);
-  if (!parsed) throw std::runtime_error("unknown shot status '" + status + "'");
+  if (!parsed)
+    BadField(FieldPath(path, "status"), "one of \"captured\", \"rejected\", \"registered\", \"failed\"", status);
   s.status = *parsed;
-  s.reason = j.value("reason", std::string());
-  s.source_name = j.value("source_name", std::string());
-  if (j.contains("subject_distance_m") && !j.at("subject_distance_m").is_null())
-    s.subject_distance_m = j.at("subject_distance_m").get<double>();
-  s.bytes = j.at("bytes").get<uint64_t>();
-  s.checksum = j.at("checksum").get<std::string>();
-  if (s.id <= 0) throw std::runtime_error("shot id " + std::to_string(s.id) + " is not positive");
+  s.reason = GetString(j, path, "reason", "");
+  s.source_name = GetString(j, path, "source_name", "");
+  const double distance = GetNumber(j, path, "subject_distance_m", std::numeric_limits<double>::quiet_NaN());
+  if (std::isfinite(distance)) s.subject_distance_m = distance;
+  s.bytes = GetUnsigned(j, path, "bytes");
+  s.checksum = GetString(j, path, "checksum");
   if (s.file != ShotFileName(s.id))
-    throw std::runtime_error("shot " + std::to_string(s.id) + " names file '" + s.file + "', expected " +
-                             ShotFileName(s.id));
+    throw FieldError("field \"" + FieldPath(path, "file") + "\" of shot " + std::to_string(s.id) + " is '" +
+                     EscapeNonUtf8(s.file) + "', expected " + ShotFileName(s.id));
   return s;
+}
+
+// Checks a header before it is written: everything the readers above would
+// refuse, so what is written can always be read back.
+Status CheckHeaderForWrite(const SessionHeader& header) {
+  if (auto bad = FirstNonUtf8(SessionHeaderToJson(header), ""))
+    return NotUtf8("session.json field \"" + EscapeNonUtf8(bad->first) + "\"", bad->second);
+  const auto invalid = [](const std::string& message) { return Status(StatusCode::kInvalidArgument, message); };
+  if (header.intrinsics)
+    if (Status check = header.intrinsics->Check(); !check.ok())
+      return invalid("the session's intrinsics (session.json field \"intrinsics\") are invalid: " + check.message());
+  if (!(std::isfinite(header.camera.pixel_pitch_um) && header.camera.pixel_pitch_um >= 0.0))
+    return invalid("the camera's pixel pitch (session.json field \"camera.pixel_pitch_um\") must be a number >= 0 "
+                   "(0: unknown), got " + std::to_string(header.camera.pixel_pitch_um));
+  for (const auto& [name, value] : header.locked_controls)
+    if (const double* v = std::get_if<double>(&value); v && !std::isfinite(*v))
+      return invalid("locked control " + name + " (session.json field \"locked_controls." + name +
+                     "\") must be a finite number, got " + std::to_string(*v));
+  if (!header.options.is_null()) {
+    try {
+      CheckOptionsJson(header.options);
+    } catch (const FieldError& e) {
+      return invalid(std::string("the session options cannot be written to session.json: ") + e.what());
+    }
+  }
+  return Status::Ok();
 }
 
 // ---- Loading ---------------------------------------------------------------
@@ -231,29 +578,31 @@ struct LoadedSession {
   std::vector<std::string> orphan_files;  // relative to the session folder
 };
 
-void AddProblem(SessionSnapshot* s, SessionProblemKind kind, std::string file, std::string message,
+// Messages and file names are escaped where a name is not UTF-8, so that
+// tools may put them into JSON.
+void AddProblem(SessionSnapshot* s, SessionProblemKind kind, const std::string& file, const std::string& message,
                 bool fatal = true) {
-  s->problems.push_back(SessionProblem{kind, std::move(file), std::move(message), fatal});
+  s->problems.push_back(SessionProblem{kind, EscapeNonUtf8(file), EscapeNonUtf8(message), fatal});
 }
 
 // Applies one journal entry to `shots` (keyed by id). Throws with a message on a bad entry.
 void ApplyEntry(const nlohmann::json& entry, std::map<int, ShotRecord>* shots) {
-  std::string op = entry.at("op").get<std::string>();
+  const std::string op = GetString(entry, "", "op");
   if (op == "shot") {
-    ShotRecord shot = ShotFromJson(entry.at("shot"));
+    ShotRecord shot = ShotFromJson(Require(entry, "", "shot"), "shot");
     if (shots->count(shot.id)) throw std::runtime_error("adds shot " + std::to_string(shot.id) + " a second time");
     (*shots)[shot.id] = shot;
   } else if (op == "status") {
-    int id = entry.at("id").get<int>();
+    const int id = static_cast<int>(GetInteger(entry, "", "id", 1, kMaxShotId));
     auto it = shots->find(id);
     if (it == shots->end()) throw std::runtime_error("sets the status of unknown shot " + std::to_string(id));
-    std::string name = entry.at("status").get<std::string>();
+    const std::string name = GetString(entry, "", "status");
     std::optional<ShotStatus> status = ParseShotStatus(name);
-    if (!status) throw std::runtime_error("unknown shot status '" + name + "'");
+    if (!status) BadField("status", "one of \"captured\", \"rejected\", \"registered\", \"failed\"", name);
     it->second.status = *status;
-    it->second.reason = entry.value("reason", std::string());
+    it->second.reason = GetString(entry, "", "reason", "");
   } else {
-    throw std::runtime_error("unknown operation '" + op + "'");
+    throw std::runtime_error("has the unknown operation '" + op + "'");
   }
 }
 
@@ -264,12 +613,40 @@ bool SameShot(const ShotRecord& a, const ShotRecord& b) {
 
 void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapshot* snap) {
   const std::string path = JoinPath(dir, shot.file);
-  std::string data;
-  int err = ReadFile(path, &data);
-  if (err == ENOENT) {
+  // The size is checked before anything is read: an empty file cannot be
+  // decoded, and a huge one must not be read into memory.
+  uint64_t size = 0;
+  int err = 0;
+  const int fd = OpenForRead(path, /*follow_links=*/true, &size, &err);
+  if (fd < 0 && err == ENOENT) {
     AddProblem(snap, SessionProblemKind::kMissingShot, shot.file,
                "shot " + std::to_string(shot.id) + " is missing: " + path +
                    " does not exist; restore it from a backup or record the session again");
+    return;
+  }
+  if (fd < 0) {
+    AddProblem(snap, SessionProblemKind::kMissingShot, shot.file,
+               err == kNotRegularFile ? path + " is not a regular file (a folder, FIFO or device is in its place); "
+                                               "restore shot " + std::to_string(shot.id) + " from a backup"
+                                      : "cannot read " + path + ": " + std::strerror(err) +
+                                            "; check the disk and permissions");
+    return;
+  }
+  std::string data;
+  if (size == 0) {
+    err = 0;
+  } else if (size > kMaxShotFileBytes) {
+    err = kFileTooLarge;
+  } else {
+    err = ReadFd(fd, kMaxShotFileBytes, &data);
+    if (err == kFileTooLarge) size = kMaxShotFileBytes + 1;  // grew while being read
+  }
+  ::close(fd);
+  if (err == kFileTooLarge) {
+    AddProblem(snap, SessionProblemKind::kShotMismatch, shot.file,
+               path + " is " + std::to_string(size) + " bytes, larger than the " + SizeText(kMaxShotFileBytes) +
+                   " a shot file can be (it was saved with " + std::to_string(shot.bytes) +
+                   "): it was replaced or damaged; restore it from a backup");
     return;
   }
   if (err != 0) {
@@ -277,11 +654,23 @@ void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapsh
                "cannot read " + path + ": " + std::strerror(err) + "; check the disk and permissions");
     return;
   }
+  if (data.empty()) {
+    AddProblem(snap, SessionProblemKind::kUndecodableShot, shot.file,
+               path + " is empty (0 bytes; " + std::to_string(shot.bytes) +
+                   " were saved): its data was lost, e.g. by a failing disk or an interrupted copy; restore it "
+                   "from a backup");
+    return;
+  }
   // Decoding first tells garbage apart from a file that was merely cut or
   // edited. Reduced decoding reads every entropy-coded block at a fraction
   // of the cost.
-  cv::Mat decoded = cv::imdecode(cv::Mat(1, static_cast<int>(data.size()), CV_8UC1, data.data()),
-                                 cv::IMREAD_REDUCED_GRAYSCALE_8);
+  cv::Mat decoded;
+  try {
+    decoded = cv::imdecode(cv::Mat(1, static_cast<int>(data.size()), CV_8UC1, data.data()),
+                           cv::IMREAD_REDUCED_GRAYSCALE_8);
+  } catch (const std::exception&) {
+    decoded.release();
+  }
   if (decoded.empty()) {
     AddProblem(snap, SessionProblemKind::kUndecodableShot, shot.file,
                path + " does not decode as a JPEG image; restore it from a backup");
@@ -300,7 +689,7 @@ void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapsh
                       "restore it from a backup");
 }
 
-LoadedSession LoadSession(const std::string& dir) {
+LoadedSession LoadSessionUnguarded(const std::string& dir) {
   LoadedSession loaded;
   SessionSnapshot& snap = loaded.snapshot;
   snap.dir = dir;
@@ -322,8 +711,7 @@ LoadedSession LoadSession(const std::string& dir) {
                  manifest_path + " is missing but the folder has a journal: the session is damaged; "
                                  "restore session.json from a backup");
     else
-      AddProblem(&snap, SessionProblemKind::kBadManifest, kManifestName,
-                 "cannot read " + manifest_path + ": " + std::strerror(err));
+      AddProblem(&snap, SessionProblemKind::kBadManifest, kManifestName, ReadErrorText(err, manifest_path));
     return loaded;
   }
 
@@ -332,12 +720,13 @@ LoadedSession LoadSession(const std::string& dir) {
   std::map<int, ShotRecord> manifest_shots;
   try {
     nlohmann::json manifest = nlohmann::json::parse(manifest_text);
-    if (!manifest.is_object() || manifest.value("format", std::string()) != kFormatName) {
+    const nlohmann::json* format = manifest.is_object() ? Find(manifest, "format") : nullptr;
+    if (!format || *format != nlohmann::json(kFormatName)) {
       AddProblem(&snap, SessionProblemKind::kUnknownSchema, kManifestName,
                  manifest_path + " is not a viewsphere session manifest (no \"format\": \"" + kFormatName + "\")");
       return loaded;
     }
-    snap.schema_version = manifest.at("schema_version").get<int>();
+    snap.schema_version = GetInt(manifest, "", "schema_version", std::numeric_limits<int>::min());
     if (snap.schema_version != kSessionSchemaVersion) {
       AddProblem(&snap, SessionProblemKind::kUnknownSchema, kManifestName,
                  manifest_path + " has schema version " + std::to_string(snap.schema_version) +
@@ -345,26 +734,38 @@ LoadedSession LoadSession(const std::string& dir) {
                      (snap.schema_version > kSessionSchemaVersion ? ": update viewsphere" : ""));
       return loaded;
     }
-    snap.manifest_seq = manifest.at("journal_seq").get<uint64_t>();
+    snap.manifest_seq = GetUnsigned(manifest, "", "journal_seq");
     snap.header = HeaderFromJson(manifest);
-    for (const nlohmann::json& j : manifest.at("shots")) {
-      ShotRecord shot = ShotFromJson(j);
-      if (manifest_shots.count(shot.id)) throw std::runtime_error("shot " + std::to_string(shot.id) + " is listed twice");
+    const nlohmann::json& shots = Require(manifest, "", "shots");
+    if (!shots.is_array()) BadField("shots", "an array", shots);
+    for (size_t i = 0; i < shots.size(); ++i) {
+      ShotRecord shot = ShotFromJson(shots[i], "shots[" + std::to_string(i) + "]");
+      if (manifest_shots.count(shot.id))
+        throw std::runtime_error("shot " + std::to_string(shot.id) + " is listed twice");
       manifest_shots[shot.id] = shot;
     }
-  } catch (const std::exception& e) {
+  } catch (const nlohmann::json::parse_error& e) {
     AddProblem(&snap, SessionProblemKind::kBadManifest, kManifestName,
-               manifest_path + " is damaged (" + e.what() + "); restore it from a backup");
+               manifest_path + " is not valid JSON (" + e.what() + "); restore it from a backup");
+    return loaded;
+  } catch (const std::exception& e) {
+    snap.header = SessionHeader();
+    AddProblem(&snap, SessionProblemKind::kBadManifest, kManifestName,
+               manifest_path + " is damaged: " + e.what() + "; correct it or restore session.json from a backup");
     return loaded;
   }
 
-  // Journal: complete lines are acknowledged entries; a torn last line is not.
+  // Journal: newline-terminated lines are acknowledged entries (a line is
+  // acknowledged only after all of it, newline included, is on disk). An
+  // unterminated last line is an append that never completed, or the zeroed
+  // tail a crash can leave: never acknowledged. A terminated line that is
+  // damaged was acknowledged and changed since: that is fatal, so that no
+  // shot it recorded is ever mistaken for an interrupted save and removed.
   std::string journal;
   err = ReadFile(journal_path, &journal);
   loaded.journal_exists = err == 0;
   if (err != 0 && err != ENOENT) {
-    AddProblem(&snap, SessionProblemKind::kBadJournal, kJournalName,
-               "cannot read " + journal_path + ": " + std::strerror(err));
+    AddProblem(&snap, SessionProblemKind::kBadJournal, kJournalName, ReadErrorText(err, journal_path));
     return loaded;
   }
   loaded.journal_file_size = journal.size();
@@ -373,26 +774,23 @@ LoadedSession LoadSession(const std::string& dir) {
   int line_number = 0;
   while (pos < journal.size()) {
     ++line_number;
-    size_t nl = journal.find('\n', pos);
-    bool terminated = nl != std::string::npos;
-    size_t end = terminated ? nl + 1 : journal.size();
-    bool last = end >= journal.size();
+    const size_t nl = journal.find('\n', pos);
+    if (nl == std::string::npos) {
+      AddProblem(&snap, SessionProblemKind::kTornJournalTail, kJournalName,
+                 journal_path + " ends in an incomplete line (an interrupted save, never acknowledged); "
+                                "it is ignored and removed on the next recording",
+                 false);
+      break;
+    }
     nlohmann::json entry = nlohmann::json::parse(journal.begin() + static_cast<std::ptrdiff_t>(pos),
-                                                 journal.begin() + static_cast<std::ptrdiff_t>(terminated ? nl : end),
-                                                 nullptr, false);
-    bool valid = terminated && !entry.is_discarded() && entry.is_object() && entry.contains("seq") &&
-                 entry["seq"].is_number_unsigned();
+                                                 journal.begin() + static_cast<std::ptrdiff_t>(nl), nullptr, false);
+    const bool valid = !entry.is_discarded() && entry.is_object() && entry.contains("seq") &&
+                       entry["seq"].is_number_unsigned();
     if (!valid) {
-      if (last) {
-        AddProblem(&snap, SessionProblemKind::kTornJournalTail, kJournalName,
-                   journal_path + " ends in an incomplete line (an interrupted save, never acknowledged); "
-                                  "it is ignored and removed on the next recording",
-                   false);
-        break;
-      }
       AddProblem(&snap, SessionProblemKind::kBadJournal, kJournalName,
                  journal_path + " line " + std::to_string(line_number) +
-                     " is damaged; restore the journal from a backup");
+                     " is damaged: it is a complete line (so it was acknowledged) but not a journal entry; the "
+                     "shots it recorded are kept on disk: restore journal.jsonl from a backup");
       return loaded;
     }
     uint64_t seq = entry["seq"].get<uint64_t>();
@@ -402,8 +800,8 @@ LoadedSession LoadSession(const std::string& dir) {
                      ", expected " + std::to_string(entries.size() + 1) + "; restore the journal from a backup");
       return loaded;
     }
-    entries.emplace_back(end, std::move(entry));
-    pos = end;
+    entries.emplace_back(nl + 1, std::move(entry));
+    pos = nl + 1;
   }
   loaded.journal_valid_size = entries.empty() ? 0 : entries.back().first;
 
@@ -437,7 +835,7 @@ LoadedSession LoadSession(const std::string& dir) {
       ApplyEntry(entries[i].second, &shots);
     } catch (const std::exception& e) {
       AddProblem(&snap, SessionProblemKind::kBadJournal, kJournalName,
-                 journal_path + " entry " + std::to_string(i + 1) + " " + e.what() +
+                 journal_path + " line " + std::to_string(i + 1) + ": " + e.what() +
                      "; restore the journal from a backup");
       return loaded;
     }
@@ -455,18 +853,30 @@ LoadedSession LoadSession(const std::string& dir) {
     CheckShotFile(dir, shot, &snap);
   }
 
-  // Leftovers of interrupted writes.
+  // Leftovers of interrupted writes: only names the store itself writes.
+  // The one shot file that can be on disk without a journal entry is the next
+  // one (its save was interrupted between the rename and the journal line);
+  // any other unknown shot file means the journal lost entries, so it is kept
+  // and the session refused.
+  const int next_id = snap.shots.empty() ? 1 : snap.shots.back().id + 1;
+  std::vector<std::string> unexpected;
   for (const std::string& name : ListDir(dir))
-    if (EndsWith(name, kTempSuffix)) loaded.temp_files.push_back(name);
+    if (name == std::string(kManifestName) + kTempSuffix) loaded.temp_files.push_back(name);
   const std::string shots_dir = JoinPath(dir, kShotsDir);
   for (const std::string& name : ListDir(shots_dir)) {
     std::string rel = std::string(kShotsDir) + "/" + name;
     if (EndsWith(name, kTempSuffix)) {
-      loaded.temp_files.push_back(rel);
+      if (ShotIdFromName(name.substr(0, name.size() - std::strlen(kTempSuffix))) > 0) loaded.temp_files.push_back(rel);
     } else if (int id = ShotIdFromName(name); id > 0 && !acknowledged.count(id)) {
-      loaded.orphan_files.push_back(rel);
+      (id == next_id ? loaded.orphan_files : unexpected).push_back(rel);
     }
   }
+  for (const std::string& rel : unexpected)
+    AddProblem(&snap, SessionProblemKind::kUnacknowledgedShot, rel,
+               JoinPath(dir, rel) + " is a shot file that " + kJournalName + " does not list, and not the " +
+                   ShotFileName(next_id) + " of an interrupted save: the journal may have lost entries. The file "
+                   "is kept; restore " + kJournalName + " from a backup, or move the file out of the session "
+                   "folder to continue it");
   for (const std::string& rel : loaded.temp_files)
     AddProblem(&snap, SessionProblemKind::kLeftoverTemp, rel,
                JoinPath(dir, rel) + " is left over from an interrupted write; it is removed on the next recording",
@@ -477,6 +887,26 @@ LoadedSession LoadSession(const std::string& dir) {
                                     "next recording",
                false);
   return loaded;
+}
+
+// Reading a session never throws: whatever escapes the checks above (out of
+// memory, a library error) becomes a problem too.
+LoadedSession LoadSession(const std::string& dir) {
+  try {
+    return LoadSessionUnguarded(dir);
+  } catch (const std::exception& e) {
+    LoadedSession failed;
+    failed.snapshot.dir = dir;
+    AddProblem(&failed.snapshot, SessionProblemKind::kBadManifest, kManifestName,
+               "cannot read the session in " + dir + ": " + e.what());
+    return failed;
+  } catch (...) {
+    LoadedSession failed;
+    failed.snapshot.dir = dir;
+    AddProblem(&failed.snapshot, SessionProblemKind::kBadManifest, kManifestName,
+               "cannot read the session in " + dir + ": unknown error");
+    return failed;
+  }
 }
 
 Status ProblemStatus(const SessionProblem& p) {
@@ -544,6 +974,32 @@ std::string ShotFileName(int id) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%s/%04d.jpg", kShotsDir, id);
   return buf;
+}
+
+bool IsValidUtf8(std::string_view text) {
+  for (size_t i = 0; i < text.size();) {
+    const size_t n = Utf8SequenceLength(text, i);
+    if (n == 0) return false;
+    i += n;
+  }
+  return true;
+}
+
+std::string EscapeNonUtf8(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (size_t i = 0; i < text.size();) {
+    if (const size_t n = Utf8SequenceLength(text, i)) {
+      out.append(text.substr(i, n));
+      i += n;
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\x%02x", static_cast<unsigned char>(text[i]));
+      out += buf;
+      ++i;
+    }
+  }
+  return out;
 }
 
 Status SessionStoreOptions::Check() const {
@@ -620,8 +1076,14 @@ int SessionStore::Inject(SessionWriteStep step, const std::string& path) const {
 
 Status SessionStore::Lock() {
   const std::string path = JoinPath(dir_, kLockName);
-  lock_fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  lock_fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK, 0644);
   if (lock_fd_ < 0) return WriteError(errno, path, dir_);
+  struct stat st{};
+  if (::fstat(lock_fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+    const int err = S_ISREG(st.st_mode) ? errno : kNotRegularFile;
+    ::close(std::exchange(lock_fd_, -1));
+    return WriteError(err, path, dir_);
+  }
   if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
     int err = errno;
     std::string pid;
@@ -645,12 +1107,22 @@ Status SessionStore::WriteFileAtomically(const std::string& dir_path, int dir_fd
                                          const std::vector<uint8_t>& data, SessionWriteStep first_step) {
   const auto step = [first_step](int i) { return static_cast<SessionWriteStep>(static_cast<int>(first_step) + i); };
   const std::string final_path = JoinPath(dir_path, name);
+  const std::string temp_name = name + kTempSuffix;
   const std::string temp_path = final_path + kTempSuffix;
-  int fd = ::open(temp_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  // Relative to the folder's descriptor and without following links: a link
+  // planted as the temp name (or a folder swapped for one) cannot redirect the write.
+  int fd = ::openat(dir_fd, temp_name.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK,
+                    0644);
   if (fd < 0) return WriteError(errno, temp_path, dir_);
+  struct stat st{};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    const int err = S_ISREG(st.st_mode) ? errno : kNotRegularFile;
+    ::close(fd);
+    return WriteError(err, temp_path, dir_);
+  }
   const auto fail = [&](int err, const std::string& path) {
     if (fd >= 0) ::close(fd);
-    ::unlink(temp_path.c_str());
+    ::unlinkat(dir_fd, temp_name.c_str(), 0);
     return WriteError(err, path, dir_);
   };
 
@@ -677,7 +1149,7 @@ Status SessionStore::WriteFileAtomically(const std::string& dir_path, int dir_fd
   fd = -1;
 
   if (int err = Inject(step(2), final_path)) return fail(err, final_path);
-  if (::rename(temp_path.c_str(), final_path.c_str()) != 0) return fail(errno, final_path);
+  if (::renameat(dir_fd, temp_name.c_str(), dir_fd, name.c_str()) != 0) return fail(errno, final_path);
 
   // After the rename the new file is in place; a failing directory fsync
   // leaves it there but unacknowledged (the caller does not journal it).
@@ -686,12 +1158,27 @@ Status SessionStore::WriteFileAtomically(const std::string& dir_path, int dir_fd
   return Status::Ok();
 }
 
+Status SessionStore::OpenFolders() {
+  dir_fd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd_ < 0) return WriteError(errno, dir_, dir_);
+  // shots/ is never followed as a link: the shots must stay in the session.
+  shots_dir_fd_ = ::openat(dir_fd_, kShotsDir, O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
+  if (shots_dir_fd_ < 0) {
+    const int err = errno;
+    const std::string shots_dir = JoinPath(dir_, kShotsDir);
+    if (IsSymlink(shots_dir)) return Status(StatusCode::kCorrupt, SymlinkMessage(shots_dir));
+    return WriteError(err, shots_dir, dir_);
+  }
+  return Status::Ok();
+}
+
 Status SessionStore::OpenJournal(uint64_t valid_size) {
   const std::string path = JoinPath(dir_, kJournalName);
-  journal_fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  journal_fd_ = ::openat(dir_fd_, kJournalName, O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK, 0644);
   if (journal_fd_ < 0) return WriteError(errno, path, dir_);
   struct stat st{};
   if (::fstat(journal_fd_, &st) != 0) return WriteError(errno, path, dir_);
+  if (!S_ISREG(st.st_mode)) return WriteError(kNotRegularFile, path, dir_);
   journal_file_size_ = static_cast<uint64_t>(st.st_size);
   journal_valid_size_ = valid_size;
   return Status::Ok();
@@ -705,7 +1192,9 @@ Status SessionStore::AppendJournal(const nlohmann::json& entry) {
     if (::ftruncate(journal_fd_, static_cast<off_t>(journal_valid_size_)) != 0) return WriteError(errno, path, dir_);
     journal_file_size_ = journal_valid_size_;
   }
-  const std::string line = entry.dump() + "\n";
+  StatusOr<std::string> dumped = DumpJson(entry, -1, path);
+  if (!dumped.ok()) return dumped.status();
+  const std::string line = *dumped + "\n";
   const auto roll_back = [&](int err) {
     if (::ftruncate(journal_fd_, static_cast<off_t>(journal_valid_size_)) == 0) journal_file_size_ = journal_valid_size_;
     return WriteError(err, path, dir_);
@@ -743,7 +1232,9 @@ Status SessionStore::WriteManifest() {
   nlohmann::json shots = nlohmann::json::array();
   for (const ShotRecord& shot : shots_) shots.push_back(ShotRecordToJson(shot));
   manifest["shots"] = std::move(shots);
-  std::string text = manifest.dump(2) + "\n";
+  StatusOr<std::string> dumped = DumpJson(manifest, 2, JoinPath(dir_, kManifestName));
+  if (!dumped.ok()) return dumped.status();
+  const std::string text = *dumped + "\n";
   std::vector<uint8_t> data(text.begin(), text.end());
   VS_RETURN_IF_ERROR(WriteFileAtomically(dir_, dir_fd_, kManifestName, data, SessionWriteStep::kManifestWrite));
   entries_since_manifest_ = 0;
@@ -753,6 +1244,8 @@ Status SessionStore::WriteManifest() {
 StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const std::string& dir, SessionHeader header,
                                                              const SessionStoreOptions& options) {
   VS_RETURN_IF_ERROR(options.Check());
+  // Before anything is created: a header that could not be written or read back.
+  VS_RETURN_IF_ERROR(CheckHeaderForWrite(header));
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return WriteError(ec.value(), dir, dir);
@@ -765,7 +1258,11 @@ StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const std::string& 
   // A creation interrupted before session.json existed leaves at most an
   // empty journal and an empty shots/ folder: those may be reused.
   std::string journal;
-  if (ReadFile(JoinPath(dir, kJournalName), &journal) == 0 && !journal.empty())
+  const std::string journal_path = JoinPath(dir, kJournalName);
+  const int journal_err = ReadFile(journal_path, &journal);
+  if (journal_err != 0 && journal_err != ENOENT)
+    return Status(StatusCode::kCorrupt, ReadErrorText(journal_err, journal_path));
+  if (!journal.empty())
     return Status(StatusCode::kCorrupt, dir + " has a journal but no session.json: it is damaged; restore "
                                               "session.json or choose another --session directory");
   const std::string shots_dir = JoinPath(dir, kShotsDir);
@@ -779,19 +1276,16 @@ StatusOr<std::unique_ptr<SessionStore>> SessionStore::Create(const std::string& 
   }
   ::unlink(JoinPath(dir, std::string(kManifestName) + kTempSuffix).c_str());
   if (::mkdir(shots_dir.c_str(), 0755) != 0 && errno != EEXIST) return WriteError(errno, shots_dir, dir);
-  store->dir_fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  store->shots_dir_fd_ = ::open(shots_dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (store->dir_fd_ < 0 || store->shots_dir_fd_ < 0) return WriteError(errno, dir, dir);
+  VS_RETURN_IF_ERROR(store->OpenFolders());
 
-  const std::string journal_path = JoinPath(dir, kJournalName);
   VS_RETURN_IF_ERROR(store->OpenJournal(0));
   if (::ftruncate(store->journal_fd_, 0) != 0 || ::fsync(store->journal_fd_) != 0)
     return WriteError(errno, journal_path, dir);
   store->journal_file_size_ = 0;
   if (::fsync(store->dir_fd_) != 0) return WriteError(errno, dir, dir);
   // Parent folder, so the new session folder itself survives a crash.
-  std::filesystem::path parent = std::filesystem::absolute(dir).parent_path();
-  (void)FsyncDirPath(parent.string());
+  std::filesystem::path parent = std::filesystem::absolute(dir, ec).parent_path();
+  if (!ec) (void)FsyncDirPath(parent.string());
 
   if (header.created.empty()) header.created = UtcNowIso8601();
   store->header_ = std::move(header);
@@ -815,15 +1309,16 @@ StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const std::string& di
 
   const std::string shots_dir = JoinPath(dir, kShotsDir);
   if (::mkdir(shots_dir.c_str(), 0755) != 0 && errno != EEXIST) return WriteError(errno, shots_dir, dir);
-  store->dir_fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  store->shots_dir_fd_ = ::open(shots_dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (store->dir_fd_ < 0 || store->shots_dir_fd_ < 0) return WriteError(errno, dir, dir);
+  VS_RETURN_IF_ERROR(store->OpenFolders());
 
   // Never-acknowledged leftovers of interrupted writes.
+  const std::string shots_prefix = std::string(kShotsDir) + "/";
   for (const std::vector<std::string>* files : {&loaded.temp_files, &loaded.orphan_files})
     for (const std::string& rel : *files) {
-      if (::unlink(JoinPath(dir, rel).c_str()) == 0)
-        store->recovery_notes_.push_back("removed " + rel + " (left over from an interrupted save)");
+      const bool in_shots = rel.rfind(shots_prefix, 0) == 0;
+      const std::string name = in_shots ? rel.substr(shots_prefix.size()) : rel;
+      if (::unlinkat(in_shots ? store->shots_dir_fd_ : store->dir_fd_, name.c_str(), 0) == 0)
+        store->recovery_notes_.push_back("removed " + EscapeNonUtf8(rel) + " (left over from an interrupted save)");
     }
   if (!loaded.temp_files.empty() || !loaded.orphan_files.empty()) {
     (void)::fsync(store->dir_fd_);
@@ -853,7 +1348,7 @@ StatusOr<std::unique_ptr<SessionStore>> SessionStore::OpenOrCreate(const std::st
   return Create(dir, std::move(header), options);
 }
 
-ExifInfo SessionStore::ShotExif(const ShotInput& input, int width, int height) const {
+StatusOr<ExifInfo> SessionStore::ShotExif(const ShotInput& input, int width, int height) const {
   ExifInfo exif;
   const std::optional<ExifInfo>& source = input.source_exif;
   const bool source_focal = source && (source->focal_length_mm || source->focal_length_35mm);
@@ -869,8 +1364,14 @@ ExifInfo SessionStore::ShotExif(const ShotInput& input, int width, int height) c
     exif.subject_distance_m = source->subject_distance_m;
   }
   if (header_.intrinsics && !(source_focal && intrinsics_from_exif)) {
-    CameraIntrinsics k = *header_.intrinsics;
-    if (k.width != width || k.height != height) k = k.Scaled(width, height);
+    CameraIntrinsics k = *header_.intrinsics;  // Check()ed when the header was set or read
+    if (k.width != width || k.height != height) {
+      k = k.Scaled(width, height);
+      if (Status check = k.Check(); !check.ok())
+        return Status(StatusCode::kInvalidArgument,
+                      "the session's intrinsics do not scale to the " + std::to_string(width) + "x" +
+                          std::to_string(height) + " shot: " + check.message());
+    }
     double pitch = header_.camera.pixel_pitch_um > 0 ? header_.camera.pixel_pitch_um : 2.0;
     ExifInfo prior = ExifForIntrinsics(k, pitch);
     // Make/Model from the prior keep COLMAP from sharing one camera between
@@ -893,7 +1394,8 @@ ExifInfo SessionStore::ShotExif(const ShotInput& input, int width, int height) c
   if (!exif.model && !header_.camera.model.empty()) exif.model = header_.camera.model;
   exif.pixel_x_dimension = width;
   exif.pixel_y_dimension = height;
-  if (input.subject_distance_m) exif.subject_distance_m = input.subject_distance_m;
+  if (input.subject_distance_m && std::isfinite(*input.subject_distance_m) && *input.subject_distance_m >= 0)
+    exif.subject_distance_m = input.subject_distance_m;
   if (!exif.datetime_original) exif.datetime_original = ExifNow();
   return exif;
 }
@@ -903,6 +1405,13 @@ Status SessionStore::AddShot(const ShotInput& input, ShotRecord* saved) {
   if (input.image.empty() || input.image.depth() != CV_8U ||
       (input.image.channels() != 1 && input.image.channels() != 3))
     return Status(StatusCode::kInvalidArgument, "shot image must be 8-bit BGR or gray and not empty");
+  // Text that goes into the journal and session.json must be UTF-8.
+  if (!IsValidUtf8(input.source_name)) return NotUtf8("the name of the replayed file", input.source_name);
+  if (!IsValidUtf8(input.reason)) return NotUtf8("the shot's reason", input.reason);
+  if (!IsValidUtf8(input.quality.verdict)) return NotUtf8("the shot's quality verdict", input.quality.verdict);
+  if (next_id_ > kMaxShotId)
+    return Status(StatusCode::kFailedPrecondition, "session " + dir_ + " holds the most shots a session can (" +
+                                                       std::to_string(kMaxShotId) + "); start a new session");
   if (entries_since_manifest_ >= static_cast<uint64_t>(options_.checkpoint_every)) VS_RETURN_IF_ERROR(WriteManifest());
 
   ShotRecord shot;
@@ -919,18 +1428,28 @@ Status SessionStore::AddShot(const ShotInput& input, ShotRecord* saved) {
   shot.subject_distance_m = input.subject_distance_m;
 
   std::vector<uint8_t> encoded;
-  if (!cv::imencode(".jpg", input.image, encoded, {cv::IMWRITE_JPEG_QUALITY, options_.jpeg_quality}))
-    return Status(StatusCode::kInternal, "JPEG encoding of " + shot.file + " failed");
-  VS_RETURN_IF_ERROR(WriteExifToBuffer(ShotExif(input, shot.width, shot.height), &encoded, shot.file));
+  try {
+    if (!cv::imencode(".jpg", input.image, encoded, {cv::IMWRITE_JPEG_QUALITY, options_.jpeg_quality}))
+      return Status(StatusCode::kInternal, "JPEG encoding of " + shot.file + " failed");
+    StatusOr<ExifInfo> exif = ShotExif(input, shot.width, shot.height);
+    if (!exif.ok()) return exif.status();
+    VS_RETURN_IF_ERROR(WriteExifToBuffer(*exif, &encoded, shot.file));
+  } catch (const std::exception& e) {
+    return Status(StatusCode::kInternal, "encoding " + shot.file + " failed: " + e.what());
+  }
+  if (encoded.size() > kMaxShotFileBytes)
+    return Status(StatusCode::kInvalidArgument, "the JPEG of " + shot.file + " would be " +
+                                                    std::to_string(encoded.size()) + " bytes, more than the " +
+                                                    SizeText(kMaxShotFileBytes) + " a shot file may be; lower "
+                                                    "the resolution or the JPEG quality");
   shot.bytes = encoded.size();
   shot.checksum = Fnv1a64Hex(encoded.data(), encoded.size());
 
   const std::string shots_dir = JoinPath(dir_, kShotsDir);
   const std::string name = shot.file.substr(std::strlen(kShotsDir) + 1);
   Status written = WriteFileAtomically(shots_dir, shots_dir_fd_, name, encoded, SessionWriteStep::kShotWrite);
-  const std::string final_path = JoinPath(dir_, shot.file);
   if (!written.ok()) {
-    ::unlink(final_path.c_str());  // renamed but not fsynced into the folder: not acknowledged
+    ::unlinkat(shots_dir_fd_, name.c_str(), 0);  // renamed but not fsynced into the folder: not acknowledged
     return written;
   }
 
@@ -939,7 +1458,7 @@ Status SessionStore::AddShot(const ShotInput& input, ShotRecord* saved) {
   if (!journaled.ok()) {
     // Without its journal line the file is not part of the session; remove it
     // unless the line could not be rolled back (then the file must stay).
-    if (journal_file_size_ == journal_valid_size_) ::unlink(final_path.c_str());
+    if (journal_file_size_ == journal_valid_size_) ::unlinkat(shots_dir_fd_, name.c_str(), 0);
     return journaled;
   }
   shots_.push_back(shot);
@@ -953,6 +1472,7 @@ Status SessionStore::UpdateShotStatus(int id, ShotStatus status, const std::stri
   auto it = std::find_if(shots_.begin(), shots_.end(), [id](const ShotRecord& s) { return s.id == id; });
   if (it == shots_.end())
     return Status(StatusCode::kNotFound, "session " + dir_ + " has no shot " + std::to_string(id));
+  if (!IsValidUtf8(reason)) return NotUtf8("the reason for shot " + std::to_string(id), reason);
   if (entries_since_manifest_ >= static_cast<uint64_t>(options_.checkpoint_every)) VS_RETURN_IF_ERROR(WriteManifest());
   nlohmann::json entry = {{"seq", seq_ + 1}, {"op", "status"}, {"id", id}, {"status", ShotStatusName(status)},
                           {"reason", reason}};
@@ -967,6 +1487,10 @@ Status SessionStore::SetHeader(const SessionHeader& header) {
   SessionHeader previous = header_;
   header_ = header;
   if (header_.created.empty()) header_.created = previous.created;
+  if (Status check = CheckHeaderForWrite(header_); !check.ok()) {
+    header_ = std::move(previous);
+    return check;
+  }
   Status status = WriteManifest();
   if (!status.ok()) header_ = std::move(previous);
   return status;

@@ -12,6 +12,36 @@
 // the old or the new file, never half of one. Opening a session reads
 // session.json, replays the journal lines written after it and ignores a
 // torn last line (it was never acknowledged).
+//
+// What counts as damage, and what the store does about bad input:
+//  - A journal line is acknowledged once all of it, its newline included, is
+//    on disk. Only an UNTERMINATED last line (an interrupted append, or the
+//    zeroed tail a crash can leave) is torn and ignored; a newline-terminated
+//    line that does not parse is damage (kBadJournal, fatal). Opening removes
+//    only files the store itself writes and never acknowledged: temp files and
+//    the one shot file of an interrupted save (the id after the last
+//    acknowledged one); any other unknown shot file is kept and the session
+//    refused, so no saved shot is ever deleted because of damage.
+//  - Text in session.json and journal.jsonl is UTF-8. Names are checked where
+//    they enter (Create, SetHeader, AddShot, UpdateShotStatus): text that is
+//    not UTF-8 (e.g. a replayed file b"img\xff.jpg") is refused with
+//    kInvalidArgument naming it with its bad bytes as \xNN and asking to rename
+//    it; nothing is written then. The session folder's own name is never
+//    written into the files, so it may be any bytes. Problem messages and
+//    file names in SessionProblem are escaped the same way.
+//  - Every value read from session.json or the journal is type- and
+//    range-checked (intrinsics with CameraIntrinsics::Check(), the options the
+//    recorder and the commands write under "options" and "options.app");
+//    a bad one is a fatal kBadManifest/kBadJournal naming the file and the
+//    field ("shots[1].width"). Headers are checked the same way before they
+//    are written, so whatever the store writes it can read back.
+//  - Shot files are stat()ed before they are read: empty ones are
+//    kUndecodableShot, ones over kMaxShotFileBytes kShotMismatch (not read).
+//  - session.json, journal.jsonl, .lock, shots/ and the temp files are never
+//    followed as symbolic links (O_NOFOLLOW): a planted link is an error
+//    naming the file, and nothing is written through it.
+//  - No public function throws because of what is on disk; reading a
+//    session reports every failure as a SessionProblem.
 #pragma once
 
 #include <cstdint>
@@ -20,6 +50,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -34,6 +65,17 @@ namespace viewsphere {
 
 // Version of the session.json / journal.jsonl layout this code writes and reads.
 inline constexpr int kSessionSchemaVersion = 1;
+
+// Largest shot file the store writes or reads. A JPEG of a 100-megapixel
+// frame at quality 100 is ~60 MiB, so a larger file is not a shot; it is
+// reported without being read into memory (and cv::imdecode takes an int size).
+inline constexpr uint64_t kMaxShotFileBytes = uint64_t{1} << 30;  // 1 GiB
+
+// True when `text` is well-formed UTF-8 (no overlong forms, no surrogates).
+bool IsValidUtf8(std::string_view text);
+// `text` with every byte that is not part of well-formed UTF-8 written as
+// \xNN (lowercase hex): "img\xff.jpg". Valid UTF-8 is returned unchanged.
+std::string EscapeNonUtf8(std::string_view text);
 
 // The camera that recorded the session.
 struct SessionCamera {
@@ -135,16 +177,17 @@ struct SessionStoreOptions {
 // A problem found while reading a session.
 enum class SessionProblemKind {
   kNotASession,         // no folder or no session.json
-  kBadManifest,         // session.json is not valid JSON or lacks fields
+  kBadManifest,         // session.json is not valid JSON, lacks fields or has wrong values
   kUnknownSchema,       // session.json from an unknown format or newer version
-  kBadJournal,          // a journal line other than the last is damaged
+  kBadJournal,          // a complete (newline-terminated) journal line is damaged or has wrong values
   kJournalMismatch,     // journal and manifest disagree
   kMissingShot,         // an acknowledged shot file is missing
   kShotMismatch,        // a shot file's size or checksum differs from what was saved
   kUndecodableShot,     // a shot file does not decode as an image
-  kTornJournalTail,     // unacknowledged partial last journal line (harmless)
+  kTornJournalTail,     // unacknowledged unterminated last journal line (harmless)
   kLeftoverTemp,        // temp file of an interrupted write (harmless)
-  kUnacknowledgedShot,  // shot file with no journal entry: its save was interrupted (harmless)
+  kUnacknowledgedShot,  // shot file with no journal entry: the next id's interrupted save (harmless),
+                        // or any other id (fatal: the journal lost entries; the file is kept)
 };
 const char* SessionProblemKindName(SessionProblemKind kind);  // "missing shot", ...
 
@@ -182,7 +225,9 @@ class SessionStore {
   // True when `dir` holds a session.json.
   static bool Exists(const std::string& dir);
   // Creates a new session in `dir` (created if missing; it must not hold a
-  // session yet). kBusy when another process holds the lock.
+  // session yet). kBusy when another process holds the lock;
+  // kInvalidArgument, before anything is created, for a header that could
+  // not be read back (text that is not UTF-8, invalid intrinsics, ...).
   static StatusOr<std::unique_ptr<SessionStore>> Create(const std::string& dir, SessionHeader header,
                                                         const SessionStoreOptions& options);
   // Opens an existing session to continue it: replays the journal, verifies
@@ -200,11 +245,13 @@ class SessionStore {
 
   // Encodes, tags and saves the next shot; OK means it is acknowledged (on
   // disk and in the journal). On failure nothing of it is acknowledged and
-  // the session stays as it was; kNoSpace when the disk is full.
+  // the session stays as it was; kNoSpace when the disk is full;
+  // kInvalidArgument (nothing written) when its text is not UTF-8.
   Status AddShot(const ShotInput& input, ShotRecord* saved = nullptr);
   // Records a new status for shot `id` (journal entry, acknowledged on OK).
   Status UpdateShotStatus(int id, ShotStatus status, const std::string& reason);
-  // Replaces the session-wide facts and rewrites session.json now.
+  // Replaces the session-wide facts and rewrites session.json now;
+  // kInvalidArgument (header unchanged) for one that could not be read back.
   Status SetHeader(const SessionHeader& header);
   // Rewrites session.json from the acknowledged state.
   Status Checkpoint();
@@ -227,7 +274,8 @@ class SessionStore {
   Status WriteFileAtomically(const std::string& dir_path, int dir_fd, const std::string& name,
                              const std::vector<uint8_t>& data, SessionWriteStep first_step);
   int Inject(SessionWriteStep step, const std::string& path) const;
-  ExifInfo ShotExif(const ShotInput& input, int width, int height) const;
+  StatusOr<ExifInfo> ShotExif(const ShotInput& input, int width, int height) const;
+  Status OpenFolders();
   Status OpenJournal(uint64_t valid_size);
 
   std::string dir_;

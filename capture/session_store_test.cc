@@ -4,9 +4,13 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -350,8 +354,10 @@ TEST(SessionStoreTest, TornJournalTailIgnoredAndTruncated) {
     ASSERT_TRUE(store->AddShot(TestShot(2)).ok());
     ASSERT_TRUE(store->Close().ok());
   }
+  // Only an unterminated last line is torn (a newline-terminated damaged
+  // line is damage: see DamagedLastLineWithNewlineIsFatalAndKeepsTheShot).
   for (const std::string& torn : {std::string(R"({"seq":3,"op":"shot","shot":{"id":3,"fi)"),
-                                 std::string(R"({"seq":3,"op":"sh)") + "\n",
+                                 std::string(16, '\0'),  // zeroed tail of a crash
                                  std::string(R"({"seq":3,"op":"status","id":1,"status":"registered","reason":""})")}) {
     SCOPED_TRACE(torn);
     const std::string clean = ReadText(dir + "/journal.jsonl");
@@ -704,6 +710,479 @@ TEST(SessionStoreTest, OptionsCheck) {
   options.jpeg_quality = 90;
   options.checkpoint_every = 0;
   EXPECT_EQ(options.Check().code(), StatusCode::kInvalidArgument);
+}
+
+// ---- Bad input read from disk or given by callers -----------------------------
+
+// The message of the first fatal problem of `dir`; Open must refuse it with the same words.
+std::string FatalMessage(const std::string& dir) {
+  SessionSnapshot snap = VerifySession(dir);
+  EXPECT_FALSE(snap.status().ok());
+  auto store = SessionStore::Open(dir, {});
+  EXPECT_FALSE(store.ok());
+  if (!store.ok()) {
+    EXPECT_EQ(store.status().message(), snap.status().message());
+  }
+  return snap.status().message();
+}
+
+bool Contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+TEST(SessionStoreTest, DamagedLastLineWithNewlineIsFatalAndKeepsTheShot) {
+  for (const std::string variant : {"half", "zeroed", "edited"}) {
+    SCOPED_TRACE(variant);
+    TempDir tmp;
+    const std::string dir = tmp.Sub("s");
+    std::string manifest_after_two;
+    {
+      auto store = MustCreate(dir);
+      ASSERT_TRUE(store);
+      ASSERT_TRUE(store->AddShot(TestShot(1)).ok());
+      ASSERT_TRUE(store->AddShot(TestShot(2)).ok());
+      ASSERT_TRUE(store->Checkpoint().ok());
+      manifest_after_two = ReadText(dir + "/session.json");
+      ASSERT_TRUE(store->AddShot(TestShot(3)).ok());  // acknowledged: its line is on disk
+      ASSERT_TRUE(store->Close().ok());
+    }
+    // As after a crash before the next checkpoint: session.json knows two shots.
+    WriteText(dir + "/session.json", manifest_after_two);
+    std::string journal = ReadText(dir + "/journal.jsonl");
+    ASSERT_EQ(journal.back(), '\n');
+    const size_t start = journal.rfind('\n', journal.size() - 2) + 1;
+    std::string line = journal.substr(start, journal.size() - 1 - start);
+    if (variant == "half") line = line.substr(0, line.size() / 2);
+    else if (variant == "zeroed") std::fill(line.begin() + 10, line.begin() + 40, '\0');
+    else line[0] = '#';
+    WriteText(dir + "/journal.jsonl", journal.substr(0, start) + line + "\n");
+
+    SessionSnapshot snap = VerifySession(dir);
+    EXPECT_TRUE(HasProblem(snap, SessionProblemKind::kBadJournal, "journal.jsonl"));
+    EXPECT_FALSE(HasProblem(snap, SessionProblemKind::kTornJournalTail, "journal.jsonl"));
+    EXPECT_FALSE(HasProblem(snap, SessionProblemKind::kUnacknowledgedShot, "shots/0003.jpg"));
+    EXPECT_EQ(snap.status().code(), StatusCode::kCorrupt);
+    const std::string message = FatalMessage(dir);
+    EXPECT_TRUE(Contains(message, "journal.jsonl")) << message;
+    EXPECT_TRUE(Contains(message, "line 3")) << message;
+    EXPECT_TRUE(Contains(message, "backup")) << message;
+    // Continuing the recording refuses; the acknowledged shot is still there.
+    auto store = SessionStore::Open(dir, {});
+    EXPECT_FALSE(store.ok());
+    EXPECT_EQ(store.status().code(), StatusCode::kCorrupt);
+    EXPECT_TRUE(fs::exists(dir + "/shots/0003.jpg"));
+  }
+}
+
+TEST(SessionStoreTest, ShotFilesTheJournalDoesNotExpectAreNeverDeleted) {
+  TempDir tmp;
+  const std::string dir = MakeThreeShotSession(tmp, "s");
+  // Shot 4 would be the one save that can be interrupted; 7 or a second 2 cannot.
+  fs::copy_file(dir + "/shots/0001.jpg", dir + "/shots/0007.jpg");
+  fs::copy_file(dir + "/shots/0001.jpg", dir + "/shots/00002.jpg");
+  SessionSnapshot snap = VerifySession(dir);
+  EXPECT_TRUE(HasProblem(snap, SessionProblemKind::kUnacknowledgedShot, "shots/0007.jpg"));
+  const std::string message = FatalMessage(dir);
+  EXPECT_TRUE(Contains(message, "shots/0007.jpg")) << message;
+  EXPECT_TRUE(fs::exists(dir + "/shots/0007.jpg"));
+  EXPECT_TRUE(fs::exists(dir + "/shots/00002.jpg"));
+  fs::remove(dir + "/shots/0007.jpg");
+  fs::copy_file(dir + "/shots/0001.jpg", dir + "/shots/0004.jpg");
+  auto store = MustOpen(dir);
+  ASSERT_TRUE(store);
+  EXPECT_FALSE(fs::exists(dir + "/shots/0004.jpg"));  // the interrupted save's file
+  EXPECT_TRUE(fs::exists(dir + "/shots/00002.jpg"));  // not a name the store writes: left alone
+  ASSERT_TRUE(store->Close().ok());
+}
+
+TEST(SessionStoreTest, NamesThatAreNotUtf8AreRefusedClearly) {
+  TempDir tmp;
+  const std::string dir = tmp.Sub("s");
+  auto store = MustCreate(dir);
+  ASSERT_TRUE(store);
+  ShotInput bad = TestShot(1);
+  bad.source_name = "img\xff.jpg";
+  Status added = store->AddShot(bad);
+  EXPECT_EQ(added.code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(Contains(added.message(), "img\\xff.jpg")) << added.message();
+  EXPECT_TRUE(Contains(added.message(), "not valid UTF-8")) << added.message();
+  EXPECT_TRUE(Contains(added.message(), "rename")) << added.message();
+  EXPECT_FALSE(fs::exists(dir + "/shots/0001.jpg"));
+  ShotInput bad_reason = TestShot(1);
+  bad_reason.reason = "blur \xc3";
+  EXPECT_EQ(store->AddShot(bad_reason).code(), StatusCode::kInvalidArgument);
+  // The store goes on.
+  ShotRecord saved;
+  ASSERT_TRUE(store->AddShot(TestShot(1), &saved).ok());
+  EXPECT_EQ(saved.id, 1);
+  EXPECT_EQ(store->UpdateShotStatus(1, ShotStatus::kFailed, "bad \xfe byte").code(), StatusCode::kInvalidArgument);
+  SessionHeader header = store->header();
+  header.camera.model = "walk\xff";
+  Status set = store->SetHeader(header);
+  EXPECT_EQ(set.code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(Contains(set.message(), "camera.model")) << set.message();
+  EXPECT_TRUE(Contains(set.message(), "walk\\xff")) << set.message();
+  EXPECT_EQ(store->header().camera.model, "Fake");
+  ASSERT_TRUE(store->Close().ok());
+  SessionSnapshot snap = VerifySession(dir);
+  EXPECT_TRUE(snap.status().ok()) << snap.status().ToString();
+  EXPECT_TRUE(snap.problems.empty());
+  EXPECT_EQ(snap.shots.size(), 1u);
+
+  // Headers are checked before anything is created.
+  SessionHeader odd = TestHeader();
+  odd.options = {{"app", {{"command", "replay"}, {"folder", "/data/w\xe9lk"}}}};
+  auto created = SessionStore::Create(tmp.Sub("t"), odd, {});
+  ASSERT_FALSE(created.ok());
+  EXPECT_EQ(created.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(Contains(created.status().message(), "options.app.folder")) << created.status().message();
+  EXPECT_TRUE(Contains(created.status().message(), "/data/w\\xe9lk")) << created.status().message();
+  EXPECT_FALSE(SessionStore::Exists(tmp.Sub("t")));
+  odd = TestHeader();
+  odd.locked_controls["gain\xff"] = 1.0;
+  EXPECT_EQ(SessionStore::Create(tmp.Sub("u"), odd, {}).status().code(), StatusCode::kInvalidArgument);
+
+  // The session folder's own name is never written into the JSON files.
+  const std::string odd_dir = tmp.Sub("s\xff");
+  {
+    auto odd_store = MustCreate(odd_dir);
+    ASSERT_TRUE(odd_store);
+    ASSERT_TRUE(odd_store->AddShot(TestShot(1)).ok());
+    ASSERT_TRUE(odd_store->Close().ok());
+  }
+  EXPECT_TRUE(VerifySession(odd_dir).status().ok());
+  auto reopened = MustOpen(odd_dir);
+  ASSERT_TRUE(reopened);
+  EXPECT_EQ(reopened->shots().size(), 1u);
+}
+
+TEST(SessionStoreTest, CreateRefusesHeadersThatCouldNotBeReadBack) {
+  TempDir tmp;
+  const auto refused = [&tmp](const SessionHeader& header, const std::string& field) {
+    auto created = SessionStore::Create(tmp.Sub("s"), header, {});
+    EXPECT_FALSE(created.ok()) << field;
+    EXPECT_EQ(created.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_TRUE(Contains(created.status().message(), field)) << created.status().message();
+    EXPECT_FALSE(SessionStore::Exists(tmp.Sub("s")));
+  };
+  SessionHeader h = TestHeader();
+  h.intrinsics->params[0] = 0.0;
+  refused(h, "intrinsics");
+  h = TestHeader();
+  h.intrinsics->params = {400.0, 160.0};
+  refused(h, "intrinsics");
+  h = TestHeader();
+  h.intrinsics->params[2] = std::nan("");
+  refused(h, "intrinsics");
+  h = TestHeader();
+  h.intrinsics->width = -320;
+  refused(h, "intrinsics");
+  h = TestHeader();
+  h.camera.pixel_pitch_um = std::nan("");
+  refused(h, "camera.pixel_pitch_um");
+  h = TestHeader();
+  h.camera.pixel_pitch_um = -2.0;
+  refused(h, "camera.pixel_pitch_um");
+  h = TestHeader();
+  h.locked_controls["gain_db"] = std::numeric_limits<double>::infinity();
+  refused(h, "locked_controls.gain_db");
+  h = TestHeader();
+  h.options = nlohmann::json::array({1, 2});
+  refused(h, "options");
+  h = TestHeader();
+  h.options = {{"app", {{"command", "replay"}, {"strict", "yes"}}}};
+  refused(h, "options.app.strict");
+  // SetHeader keeps the old header on a refusal.
+  auto store = MustCreate(tmp.Sub("s"));
+  ASSERT_TRUE(store);
+  h = TestHeader();
+  h.intrinsics->params[1] = -5.0;
+  EXPECT_EQ(store->SetHeader(h).code(), StatusCode::kInvalidArgument);
+  EXPECT_DOUBLE_EQ(store->header().intrinsics->fy(), 401.0);
+  ASSERT_TRUE(store->AddShot(TestShot(1)).ok());
+  ASSERT_TRUE(store->Close().ok());
+}
+
+TEST(SessionStoreTest, WrongValuesInManifestNameFileAndField) {
+  TempDir tmp;
+  struct Case {
+    std::string pointer;  // JSON pointer into session.json
+    nlohmann::json value;
+    std::string field;    // must appear in the message
+  };
+  const std::vector<Case> cases = {
+      {"/shots/1/width", "abc", "shots[1].width"},
+      {"/shots/0/height", -240, "shots[0].height"},
+      {"/shots/0/width", 2.5, "shots[0].width"},
+      {"/shots/0/width", 1LL << 40, "shots[0].width"},
+      {"/shots/0/bytes", -5, "shots[0].bytes"},
+      {"/shots/0/id", "1", "shots[0].id"},
+      {"/shots/2/id", 1000000000, "shots[2].id"},
+      {"/shots/0/timestamp_ns", "soon", "shots[0].timestamp_ns"},
+      {"/shots/0/quality/sharpness", "sharp", "shots[0].quality.sharpness"},
+      {"/shots/0/quality", 3, "shots[0].quality"},
+      {"/shots/0/subject_distance_m", "near", "shots[0].subject_distance_m"},
+      {"/shots/2/status", 1, "shots[2].status"},
+      {"/shots/2/status", "lost", "shots[2].status"},
+      {"/shots/2/checksum", 12, "shots[2].checksum"},
+      {"/shots", nlohmann::json::object(), "shots"},
+      {"/created", 5, "created"},
+      {"/schema_version", "1", "schema_version"},
+      {"/journal_seq", -1, "journal_seq"},
+      {"/camera", "aravis", "camera"},
+      {"/camera/uri", 5, "camera.uri"},
+      {"/camera/pixel_pitch_um", -1.0, "camera.pixel_pitch_um"},
+      {"/camera/pixel_pitch_um", "3.45", "camera.pixel_pitch_um"},
+      {"/intrinsics", "PINHOLE", "intrinsics"},
+      {"/intrinsics/width", "abc", "intrinsics.width"},
+      {"/intrinsics/width", -320, "intrinsics"},
+      {"/intrinsics/height", 0, "intrinsics"},
+      {"/intrinsics/params/0", 0.0, "intrinsics"},        // focal <= 0
+      {"/intrinsics/params/1", -401.0, "intrinsics"},
+      {"/intrinsics/params", nlohmann::json({400.0, 401.0, 160.0}), "intrinsics"},  // PINHOLE needs 4
+      {"/intrinsics/params/2", nullptr, "intrinsics.params"},  // how NaN is written
+      {"/intrinsics/params", "400,401,160,120", "intrinsics.params"},
+      {"/intrinsics/model", "FISHEYE9", "intrinsics"},
+      {"/intrinsics/source", 3, "intrinsics.source"},
+      {"/locked_controls", nlohmann::json::array(), "locked_controls"},
+      {"/locked_controls/exposure_us", nullptr, "locked_controls.exposure_us"},
+      {"/locked_controls/exposure_us", nlohmann::json::array({1}), "locked_controls.exposure_us"},
+      {"/options", "x", "options"},
+      {"/options/camera_params", 5, "options.camera_params"},
+      {"/options/camera", false, "options.camera"},
+      {"/options/app", "replay", "options.app"},
+      {"/options/app", {{"command", "replay"}, {"folder", 5}}, "options.app.folder"},
+      {"/options/app", {{"command", 1}}, "options.app.command"},
+      {"/options/app", {{"command", "replay"}, {"strict", "yes"}}, "options.app.strict"},
+      {"/options/app", {{"command", "replay"}, {"quality_gate", 1}}, "options.app.quality_gate"},
+      {"/options/app", {{"command", "demo"}, {"width", "wide"}}, "options.app.width"},
+      {"/options/app", {{"command", "demo"}, {"height", -480}}, "options.app.height"},
+      {"/options/app", {{"command", "demo"}, {"max_shots", "all"}}, "options.app.max_shots"},
+      {"/options/app", {{"command", "demo"}, {"focal_px", "long"}}, "options.app.focal_px"},
+      {"/options/app", {{"command", "demo"}, {"focal_px", -560.0}}, "options.app.focal_px"},
+      {"/options/app", {{"command", "demo"}, {"seed", "lucky"}}, "options.app.seed"},
+      {"/options/app", {{"command", "demo"}, {"guided", "no"}}, "options.app.guided"},
+      {"/options/app", {{"command", "demo"}, {"object", 2}}, "options.app.object"},
+  };
+  const std::string dir = MakeThreeShotSession(tmp, "s");
+  const std::string good = ReadText(dir + "/session.json");
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.pointer + " = " + c.value.dump());
+    nlohmann::json m = nlohmann::json::parse(good);
+    m[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    WriteText(dir + "/session.json", m.dump(2));
+    SessionSnapshot snap = VerifySession(dir);
+    EXPECT_EQ(snap.status().code(), StatusCode::kCorrupt);
+    EXPECT_TRUE(HasProblem(snap, SessionProblemKind::kBadManifest, "session.json"));
+    const std::string message = FatalMessage(dir);
+    EXPECT_TRUE(Contains(message, "session.json")) << message;
+    EXPECT_TRUE(Contains(message, c.field)) << message;
+  }
+  // Good values of the app options the commands write stay readable.
+  nlohmann::json m = nlohmann::json::parse(good);
+  m["options"]["app"] = {{"command", "demo"}, {"seed", 3},         {"person_seed", 4}, {"object", "weak-top"},
+                         {"guided", false},   {"max_shots", 20},   {"width", 640},     {"height", 480},
+                         {"focal_px", 560.0}, {"extra", {1, "x"}}};
+  WriteText(dir + "/session.json", m.dump(2));
+  SessionSnapshot snap = VerifySession(dir);
+  EXPECT_TRUE(snap.status().ok()) << snap.status().ToString();
+  EXPECT_EQ(snap.header.options["app"]["seed"], 3);
+  WriteText(dir + "/session.json", good);
+  EXPECT_TRUE(VerifySession(dir).problems.empty());
+}
+
+TEST(SessionStoreTest, WrongValuesInJournalNameFileLineAndField) {
+  TempDir tmp;
+  const std::string dir = tmp.Sub("s");
+  {
+    SessionStoreOptions options;
+    options.checkpoint_every = 100;  // session.json stays at the creation: the journal holds the shots
+    auto store = MustCreate(dir, options);
+    ASSERT_TRUE(store);
+    ASSERT_TRUE(store->AddShot(TestShot(1)).ok());
+    ASSERT_TRUE(store->AddShot(TestShot(2)).ok());
+    ASSERT_TRUE(store->UpdateShotStatus(2, ShotStatus::kFailed, "no matches").ok());
+  }
+  const std::string manifest = ReadText(dir + "/session.json");
+  std::string journal = ReadText(dir + "/journal.jsonl");
+  std::vector<nlohmann::json> lines;
+  for (size_t pos = 0; pos < journal.size();) {
+    size_t nl = journal.find('\n', pos);
+    lines.push_back(nlohmann::json::parse(journal.substr(pos, nl - pos)));
+    pos = nl + 1;
+  }
+  ASSERT_EQ(lines.size(), 3u);
+  // Close checkpointed; the checks below need session.json from before the shots.
+  nlohmann::json m = nlohmann::json::parse(manifest);
+  m["journal_seq"] = 0;
+  m["shots"] = nlohmann::json::array();
+  const std::string early_manifest = m.dump(2);
+  struct Case {
+    size_t line;
+    std::string pointer;
+    nlohmann::json value;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {1, "/shot/width", "abc", "shot.width"},
+      {1, "/shot/height", -1, "shot.height"},
+      {2, "/shot/bytes", "many", "shot.bytes"},
+      {2, "/op", 3, "op"},
+      {3, "/id", "2", "id"},
+      {3, "/status", nullptr, "status"},
+      {3, "/reason", 5, "reason"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.pointer + " = " + c.value.dump());
+    std::string text;
+    for (size_t i = 0; i < lines.size(); ++i) {
+      nlohmann::json entry = lines[i];
+      if (i + 1 == c.line) entry[nlohmann::json::json_pointer(c.pointer)] = c.value;
+      text += entry.dump() + "\n";
+    }
+    WriteText(dir + "/journal.jsonl", text);
+    WriteText(dir + "/session.json", early_manifest);
+    SessionSnapshot snap = VerifySession(dir);
+    EXPECT_TRUE(HasProblem(snap, SessionProblemKind::kBadJournal, "journal.jsonl"));
+    const std::string message = FatalMessage(dir);
+    EXPECT_TRUE(Contains(message, "journal.jsonl")) << message;
+    EXPECT_TRUE(Contains(message, "line " + std::to_string(c.line))) << message;
+    EXPECT_TRUE(Contains(message, c.field)) << message;
+    EXPECT_TRUE(fs::exists(dir + "/shots/0001.jpg"));
+    EXPECT_TRUE(fs::exists(dir + "/shots/0002.jpg"));
+  }
+}
+
+TEST(SessionStoreTest, NotFiniteQualityIsStoredAndReadBack) {
+  TempDir tmp;
+  const std::string dir = tmp.Sub("s");
+  {
+    auto store = MustCreate(dir);
+    ASSERT_TRUE(store);
+    ShotInput in = TestShot(1);
+    in.quality.relative_sharpness = std::nan("");
+    in.quality.motion_px = std::numeric_limits<double>::infinity();
+    in.subject_distance_m = std::nan("");
+    ASSERT_TRUE(store->AddShot(in).ok());
+    ASSERT_TRUE(store->Close().ok());
+  }
+  SessionSnapshot snap = VerifySession(dir);
+  ASSERT_TRUE(snap.status().ok()) << snap.status().ToString();
+  ASSERT_EQ(snap.shots.size(), 1u);
+  EXPECT_TRUE(std::isnan(snap.shots[0].quality.relative_sharpness));
+  EXPECT_TRUE(std::isnan(snap.shots[0].quality.motion_px));
+  EXPECT_FALSE(snap.shots[0].subject_distance_m.has_value());
+  EXPECT_DOUBLE_EQ(snap.shots[0].quality.sharpness, 101.0);
+  auto store = MustOpen(dir);
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->AddShot(TestShot(2)).ok());
+  ASSERT_TRUE(store->Close().ok());
+}
+
+TEST(SessionStoreTest, EmptyShotFileIsReportedWithoutDecoding) {
+  TempDir tmp;
+  const std::string dir = MakeThreeShotSession(tmp, "empty");
+  WriteText(dir + "/shots/0002.jpg", "");
+  SessionProblem p = ExpectDamaged(dir, SessionProblemKind::kUndecodableShot, "shots/0002.jpg");
+  EXPECT_TRUE(Contains(p.message, "is empty")) << p.message;
+}
+
+TEST(SessionStoreTest, HugeShotFileIsReportedWithoutReadingIt) {
+  TempDir tmp;
+  {
+    const std::string dir = MakeThreeShotSession(tmp, "huge");
+    const std::string path = dir + "/shots/0003.jpg";
+    const int fd = ::open(path.c_str(), O_WRONLY);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::ftruncate(fd, (off_t{1} << 31) + 4096), 0);  // sparse: costs no disk
+    ::close(fd);
+    const auto start = std::chrono::steady_clock::now();
+    SessionProblem p = ExpectDamaged(dir, SessionProblemKind::kShotMismatch, "shots/0003.jpg");
+    EXPECT_TRUE(Contains(p.message, "2147487744 bytes")) << p.message;
+    EXPECT_TRUE(Contains(p.message, "GiB")) << p.message;
+    // Not read into memory: three checks of a 2 GiB file in well under a second each.
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3));
+    fs::remove(path);
+  }
+}
+
+// Replaces `path` with a symbolic link to `target`.
+void PlantSymlink(const std::string& target, const std::string& path) {
+  fs::remove(path);
+  ASSERT_EQ(::symlink(target.c_str(), path.c_str()), 0) << std::strerror(errno);
+}
+
+TEST(SessionStoreTest, SymlinksPlantedInASessionAreRefused) {
+  TempDir tmp;
+  {
+    const std::string dir = MakeThreeShotSession(tmp, "journal");
+    const std::string outside = tmp.Sub("outside.jsonl");
+    const std::string journal = ReadText(dir + "/journal.jsonl");
+    WriteText(outside, journal);
+    PlantSymlink(outside, dir + "/journal.jsonl");
+    SessionSnapshot snap = VerifySession(dir);
+    EXPECT_TRUE(HasProblem(snap, SessionProblemKind::kBadJournal, "journal.jsonl"));
+    auto store = SessionStore::Open(dir, {});
+    ASSERT_FALSE(store.ok());
+    EXPECT_TRUE(Contains(store.status().message(), "journal.jsonl")) << store.status().message();
+    EXPECT_TRUE(Contains(store.status().message(), "symbolic link")) << store.status().message();
+    EXPECT_EQ(ReadText(outside), journal);
+  }
+  {
+    // Create neither truncates nor appends to a planted journal link.
+    const std::string dir = tmp.Sub("fresh");
+    fs::create_directories(dir);
+    const std::string outside = tmp.Sub("outside_empty.jsonl");
+    WriteText(outside, "");
+    PlantSymlink(outside, dir + "/journal.jsonl");
+    auto store = SessionStore::Create(dir, TestHeader(), {});
+    ASSERT_FALSE(store.ok());
+    EXPECT_TRUE(Contains(store.status().message(), "journal.jsonl")) << store.status().message();
+    EXPECT_TRUE(Contains(store.status().message(), "symbolic link")) << store.status().message();
+    EXPECT_EQ(ReadText(outside), "");
+  }
+  {
+    const std::string dir = MakeThreeShotSession(tmp, "lock");
+    const std::string outside = tmp.Sub("outside.lock");
+    WriteText(outside, "keep me\n");
+    PlantSymlink(outside, dir + "/.lock");
+    auto store = SessionStore::Open(dir, {});
+    ASSERT_FALSE(store.ok());
+    EXPECT_TRUE(Contains(store.status().message(), ".lock")) << store.status().message();
+    EXPECT_TRUE(Contains(store.status().message(), "symbolic link")) << store.status().message();
+    EXPECT_EQ(ReadText(outside), "keep me\n");
+  }
+  {
+    const std::string dir = MakeThreeShotSession(tmp, "manifest");
+    const std::string outside = tmp.Sub("outside.json");
+    WriteText(outside, "keep me\n");
+    auto store = MustOpen(dir);
+    ASSERT_TRUE(store);
+    PlantSymlink(outside, dir + "/session.json.tmp");
+    Status checkpoint = store->Checkpoint();
+    EXPECT_FALSE(checkpoint.ok());
+    EXPECT_TRUE(Contains(checkpoint.message(), "session.json.tmp")) << checkpoint.message();
+    EXPECT_TRUE(Contains(checkpoint.message(), "symbolic link")) << checkpoint.message();
+    EXPECT_EQ(ReadText(outside), "keep me\n");
+    EXPECT_FALSE(fs::is_symlink(dir + "/session.json"));
+    // A shot's temp file likewise.
+    PlantSymlink(outside, dir + "/shots/0004.jpg.tmp");
+    Status added = store->AddShot(TestShot(4));
+    EXPECT_FALSE(added.ok());
+    EXPECT_TRUE(Contains(added.message(), "0004.jpg.tmp")) << added.message();
+    EXPECT_EQ(ReadText(outside), "keep me\n");
+    ASSERT_TRUE(store->Close().ok());
+    EXPECT_EQ(ReadText(outside), "keep me\n");
+  }
+  {
+    const std::string dir = MakeThreeShotSession(tmp, "shotsdir");
+    const std::string outside = tmp.Sub("outside_shots");
+    fs::rename(dir + "/shots", outside);
+    PlantSymlink(outside, dir + "/shots");
+    auto store = SessionStore::Open(dir, {});
+    ASSERT_FALSE(store.ok());
+    EXPECT_TRUE(Contains(store.status().message(), "shots")) << store.status().message();
+    EXPECT_TRUE(Contains(store.status().message(), "symbolic link")) << store.status().message();
+    EXPECT_EQ(std::distance(fs::directory_iterator(outside), fs::directory_iterator()), 3);
+  }
 }
 
 }  // namespace

@@ -27,6 +27,9 @@ struct DeviceInfo {
   std::string uri;      // "aravis:Fake_1"
   std::string name;     // human-readable model
   std::string details;  // formats, sizes, serial
+  // The transport the device was found on, where a backend has several:
+  // Aravis' interface ("GigEVision", "USB3Vision", "Fake"); empty otherwise.
+  std::string interface_name;
 };
 
 struct Backend {

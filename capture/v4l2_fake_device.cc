@@ -136,6 +136,7 @@ Status FakeV4l2Device::Options::Check() const {
   if (max_buffers < 1) return Status(StatusCode::kInvalidArgument, "fake V4L2 max_buffers must be >= 1");
   if (!forced_size.empty() && (forced_size.width % 2 || forced_size.height % 2))
     return Status(StatusCode::kInvalidArgument, "fake V4L2 forced_size must be even");
+  if (row_padding > 4096) return Status(StatusCode::kInvalidArgument, "fake V4L2 row_padding must be <= 4096");
   return Status::Ok();
 }
 
@@ -290,6 +291,41 @@ int64_t FakeV4l2Device::ReadFrameNumber(const cv::Mat& bgr) {
     else return -1;
   }
   return number;
+}
+
+cv::Mat FakeV4l2Device::WirePixels(uint32_t fourcc, cv::Size size, uint64_t frame_number) {
+  const cv::Mat bgr = Pattern(size, frame_number);
+  cv::Mat wire;
+  switch (fourcc) {
+    case V4L2_PIX_FMT_YUYV: {
+      // OpenCV 4.6 encodes I420 but not YUYV: repack the planes.
+      cv::Mat i420;
+      cv::cvtColor(bgr, i420, cv::COLOR_BGR2YUV_I420);
+      const int w = size.width, h = size.height;
+      const uint8_t* y_plane = i420.ptr<uint8_t>();
+      const uint8_t* u_plane = y_plane + w * h;
+      const uint8_t* v_plane = u_plane + (w / 2) * (h / 2);
+      wire.create(size, CV_8UC2);
+      for (int y = 0; y < h; ++y) {
+        uint8_t* row = wire.ptr<uint8_t>(y);
+        const uint8_t* luma = y_plane + static_cast<size_t>(y) * w;
+        const uint8_t* u = u_plane + static_cast<size_t>(y / 2) * (w / 2);
+        const uint8_t* v = v_plane + static_cast<size_t>(y / 2) * (w / 2);
+        for (int x = 0; x < w; x += 2) {
+          row[2 * x + 0] = luma[x];
+          row[2 * x + 1] = u[x / 2];
+          row[2 * x + 2] = luma[x + 1];
+          row[2 * x + 3] = v[x / 2];
+        }
+      }
+      break;
+    }
+    case V4L2_PIX_FMT_RGB24: cv::cvtColor(bgr, wire, cv::COLOR_BGR2RGB); break;
+    case V4L2_PIX_FMT_BGR24: wire = bgr; break;
+    case V4L2_PIX_FMT_GREY: cv::cvtColor(bgr, wire, cv::COLOR_BGR2GRAY); break;
+    default: VS_CHECK_MSG(false, "WirePixels: not an uncompressed fake fourcc");
+  }
+  return wire;
 }
 
 int FakeV4l2Device::OpenHandle(int fd) {
@@ -670,14 +706,21 @@ void FakeV4l2Device::FillFormat(v4l2_format* format, const FakeV4l2Format& offer
   pix.height = size.height;
   pix.pixelformat = offered.fourcc;
   pix.field = V4L2_FIELD_NONE;
+  uint32_t packed = 0;  // bytes of one row without padding; 0: compressed
   switch (offered.fourcc) {
-    case V4L2_PIX_FMT_YUYV: pix.bytesperline = size.width * 2; break;
-    case V4L2_PIX_FMT_RGB24: case V4L2_PIX_FMT_BGR24: pix.bytesperline = size.width * 3; break;
-    case V4L2_PIX_FMT_GREY: pix.bytesperline = size.width; break;
-    default: pix.bytesperline = 0; break;  // compressed
+    case V4L2_PIX_FMT_YUYV: packed = size.width * 2; break;
+    case V4L2_PIX_FMT_RGB24: case V4L2_PIX_FMT_BGR24: packed = size.width * 3; break;
+    case V4L2_PIX_FMT_GREY: packed = size.width; break;
+    default: break;
   }
-  pix.sizeimage = pix.bytesperline ? pix.bytesperline * size.height
-                                   : std::max<uint32_t>(size.width * size.height * 2, 65536);
+  if (packed == 0) {
+    pix.bytesperline = 0;
+    pix.sizeimage = std::max<uint32_t>(size.width * size.height * 2, 65536);
+  } else {
+    pix.bytesperline = options_.reported_bytesperline > 0 ? options_.reported_bytesperline
+                                                          : packed + options_.row_padding;
+    pix.sizeimage = options_.reported_sizeimage > 0 ? options_.reported_sizeimage : pix.bytesperline * size.height;
+  }
   pix.colorspace = offered.fourcc == V4L2_PIX_FMT_MJPEG ? V4L2_COLORSPACE_JPEG : V4L2_COLORSPACE_SRGB;
 }
 
@@ -744,59 +787,34 @@ void FakeV4l2Device::FillBuffer(int index, uint64_t frame_number, int64_t timest
   b.sequence = static_cast<uint32_t>(frame_number);
   b.timestamp_ns = timestamp_ns;
   b.flags = 0;
-  cv::Mat bgr = Pattern(size_, frame_number);
   uint32_t used = sizeimage_;
-  switch (fourcc_) {
-    case V4L2_PIX_FMT_MJPEG: {
-      std::vector<uint8_t> jpeg;
-      cv::imencode(".jpg", bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, options_.jpeg_quality});
-      if (jpeg.size() > sizeimage_) {
-        b.flags = V4L2_BUF_FLAG_ERROR;
-        used = 0;
-        break;
-      }
+  if (fourcc_ == V4L2_PIX_FMT_MJPEG) {
+    std::vector<uint8_t> jpeg;
+    cv::imencode(".jpg", Pattern(size_, frame_number), jpeg, {cv::IMWRITE_JPEG_QUALITY, options_.jpeg_quality});
+    if (jpeg.size() > sizeimage_) {
+      b.flags = V4L2_BUF_FLAG_ERROR;
+      used = 0;
+    } else {
       std::memcpy(data, jpeg.data(), jpeg.size());
       used = static_cast<uint32_t>(jpeg.size());
-      break;
     }
-    case V4L2_PIX_FMT_YUYV: {
-      // OpenCV 4.6 encodes I420 but not YUYV: repack the planes.
-      cv::Mat i420;
-      cv::cvtColor(bgr, i420, cv::COLOR_BGR2YUV_I420);
-      const int w = size_.width, h = size_.height;
-      const uint8_t* y_plane = i420.ptr<uint8_t>();
-      const uint8_t* u_plane = y_plane + w * h;
-      const uint8_t* v_plane = u_plane + (w / 2) * (h / 2);
-      for (int y = 0; y < h; ++y) {
-        uint8_t* row = data + static_cast<size_t>(y) * bytesperline_;
-        const uint8_t* luma = y_plane + static_cast<size_t>(y) * w;
-        const uint8_t* u = u_plane + static_cast<size_t>(y / 2) * (w / 2);
-        const uint8_t* v = v_plane + static_cast<size_t>(y / 2) * (w / 2);
-        for (int x = 0; x < w; x += 2) {
-          row[2 * x + 0] = luma[x];
-          row[2 * x + 1] = u[x / 2];
-          row[2 * x + 2] = luma[x + 1];
-          row[2 * x + 3] = v[x / 2];
-        }
+  } else {
+    // Rows at the reported stride; a stride or image size too small for the
+    // rows (Options::reported_*) leaves the buffer unfilled.
+    const cv::Mat wire = WirePixels(fourcc_, size_, frame_number);
+    const size_t row_bytes = wire.cols * wire.elemSize();
+    const size_t rows = static_cast<size_t>(wire.rows);
+    if (bytesperline_ < row_bytes || (rows - 1) * bytesperline_ + row_bytes > sizeimage_) {
+      b.flags = V4L2_BUF_FLAG_ERROR;
+      used = 0;
+    } else {
+      for (size_t y = 0; y < rows; ++y) {
+        uint8_t* row = data + y * bytesperline_;
+        std::memcpy(row, wire.ptr(static_cast<int>(y)), row_bytes);
+        const size_t padding = std::min<size_t>(bytesperline_, sizeimage_ - y * bytesperline_) - row_bytes;
+        std::memset(row + row_bytes, kPaddingByte, padding);
       }
-      break;
     }
-    case V4L2_PIX_FMT_RGB24: {
-      cv::Mat wire(size_, CV_8UC3, data, bytesperline_);
-      cv::cvtColor(bgr, wire, cv::COLOR_BGR2RGB);
-      break;
-    }
-    case V4L2_PIX_FMT_BGR24: {
-      cv::Mat wire(size_, CV_8UC3, data, bytesperline_);
-      bgr.copyTo(wire);
-      break;
-    }
-    case V4L2_PIX_FMT_GREY: {
-      cv::Mat wire(size_, CV_8UC1, data, bytesperline_);
-      cv::cvtColor(bgr, wire, cv::COLOR_BGR2GRAY);
-      break;
-    }
-    default: VS_CHECK_MSG(false, "unreachable fake fourcc");
   }
   if (corrupt_remaining_ > 0 && !(b.flags & V4L2_BUF_FLAG_ERROR)) {
     --corrupt_remaining_;

@@ -8,7 +8,8 @@
 // frame interval (no thread: Poll and DQBUF produce what is due) and show a
 // known pattern with the frame number encoded, in MJPEG (cv::imencode), YUYV,
 // RGB24, BGR24 or GREY. Tests can unplug the device (ENODEV / POLLERR from
-// then on), make open() fail with EBUSY and corrupt frames.
+// then on), make open() fail with EBUSY, corrupt frames, and make it report
+// padded rows (Options::row_padding) or a broken bytesperline / sizeimage.
 #pragma once
 
 #include <linux/videodev2.h>
@@ -61,6 +62,18 @@ class FakeV4l2Device {
     // Non-empty: TRY_FMT/S_FMT answer this size whatever was asked and
     // enumerated, like a driver that ignores the request.
     cv::Size forced_size;
+    // Row padding of the uncompressed formats, as hardware with aligned rows
+    // has: G/S/TRY_FMT report bytesperline = width x bytes per pixel +
+    // row_padding (sizeimage = bytesperline x height), frames are written row
+    // by row at that stride and every padding byte is kPaddingByte, so a reader
+    // that assumes packed rows gets visibly wrong pixels.
+    uint32_t row_padding = 0;
+    // A broken driver: values > 0 replace the bytesperline / sizeimage that
+    // G/S/TRY_FMT report for uncompressed formats (e.g. less than width x
+    // bytes per pixel). The fake never writes outside a buffer: a frame whose
+    // rows do not fit what is reported is returned with V4L2_BUF_FLAG_ERROR.
+    uint32_t reported_bytesperline = 0;
+    uint32_t reported_sizeimage = 0;
 
     // MJPEG 320x240/640x480/1280x720 at 60/30/15 fps, YUYV 320x240/640x480 at
     // 60/30 fps, RGB24 320x240 at 60/30 fps.
@@ -103,6 +116,13 @@ class FakeV4l2Device {
   // Reads the frame number back from a (possibly lossy) BGR copy of Pattern;
   // -1 when a cell is neither clearly black nor clearly white.
   static int64_t ReadFrameNumber(const cv::Mat& bgr);
+  // The pixels of Pattern(size, frame_number) as an uncompressed `fourcc`
+  // (YUYV, RGB24, BGR24, GREY) carries them, one row of the Mat per image row,
+  // packed (CV_8UC2, CV_8UC3, CV_8UC3, CV_8UC1). Frames are these rows written
+  // at the reported bytesperline.
+  static cv::Mat WirePixels(uint32_t fourcc, cv::Size size, uint64_t frame_number);
+  // What Options::row_padding fills the bytes between rows with.
+  static constexpr uint8_t kPaddingByte = 0xA5;
 
  private:
   friend class FakeV4l2Syscalls;

@@ -15,6 +15,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "capture/image_header.h"
+
 namespace viewsphere {
 
 namespace {
@@ -51,6 +53,16 @@ std::string FourccText(uint32_t fourcc) {
 std::string FormatText(uint32_t fourcc) {
   std::optional<PixelFormat> format = FormatFromFourcc(fourcc);
   return format ? PixelFormatName(*format) : FourccText(fourcc);
+}
+
+// Bytes per pixel of the uncompressed wire formats (YUYV: 4 bytes per 2 pixels).
+uint32_t BytesPerPixel(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kYUYV: return 2;
+    case PixelFormat::kGray8: return 1;
+    case PixelFormat::kRGB8: case PixelFormat::kBGR8: return 3;
+    default: return 0;
+  }
 }
 
 std::string SizeText(int width, int height) { return std::to_string(width) + "x" + std::to_string(height); }
@@ -249,43 +261,6 @@ std::string NumberText(double v) {
   char text[32];
   std::snprintf(text, sizeof(text), "%g", v);
   return text;
-}
-
-// What the marker segments of a JPEG frame say, walking them from SOI to SOS.
-struct JpegLayout {
-  cv::Size size;       // from the start-of-frame header
-  size_t scan_offset;  // where the entropy-coded data begins
-};
-
-// nullopt when the header is not well formed. OpenCV 4.6's imdecode into a
-// given Mat leaves it untouched (and returns it) when it cannot read the
-// header, so this check is what tells a damaged frame from a good one.
-std::optional<JpegLayout> ParseJpegHeader(const uint8_t* data, size_t size) {
-  if (size < 4 || data[0] != 0xFF || data[1] != 0xD8) return std::nullopt;
-  std::optional<cv::Size> frame_size;
-  size_t pos = 2;
-  while (pos + 4 <= size) {
-    if (data[pos] != 0xFF) return std::nullopt;
-    while (pos < size && data[pos] == 0xFF) ++pos;  // fill bytes
-    if (pos + 3 > size) return std::nullopt;
-    uint8_t marker = data[pos++];
-    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no length
-    size_t length = (static_cast<size_t>(data[pos]) << 8) | data[pos + 1];
-    if (length < 2 || pos + length > size) return std::nullopt;
-    if (marker == 0xDA) {  // start of scan: the header is complete
-      if (!frame_size) return std::nullopt;
-      return JpegLayout{*frame_size, pos + length};
-    }
-    bool start_of_frame = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
-    if (start_of_frame) {
-      if (length < 7) return std::nullopt;
-      int height = (data[pos + 3] << 8) | data[pos + 4];
-      int width = (data[pos + 5] << 8) | data[pos + 6];
-      frame_size = cv::Size(width, height);
-    }
-    pos += length;
-  }
-  return std::nullopt;
 }
 
 }  // namespace
@@ -552,16 +527,9 @@ ConfigStatus V4l2Source::DoConfigure(StreamConfig* config, std::string* message)
   if (accepted_size.width <= 0 || accepted_size.height <= 0)
     return invalid(Status(StatusCode::kUnsupported, DeviceName() + " reported an empty frame size"));
 
-  wire_.fourcc = format.fmt.pix.pixelformat;
-  wire_.format = *accepted;
-  wire_.width = accepted_size.width;
-  wire_.height = accepted_size.height;
-  wire_.bytesperline = format.fmt.pix.bytesperline;
-  if (wire_.bytesperline == 0 && wire_.format != PixelFormat::kMJPEG) {
-    int bytes_per_pixel = wire_.format == PixelFormat::kYUYV ? 2 : wire_.format == PixelFormat::kGray8 ? 1 : 3;
-    wire_.bytesperline = static_cast<uint32_t>(wire_.width * bytes_per_pixel);
-  }
-  wire_.sizeimage = format.fmt.pix.sizeimage;
+  StatusOr<WireFormat> wire = CheckWireFormat(format.fmt.pix, *accepted);
+  if (!wire.ok()) return invalid(wire.status());
+  wire_ = *wire;
 
   // Frame rate.
   v4l2_streamparm parm{};
@@ -606,6 +574,41 @@ ConfigStatus V4l2Source::DoConfigure(StreamConfig* config, std::string* message)
   return notes.empty() ? ConfigStatus::kValid : ConfigStatus::kAdjusted;
 }
 
+StatusOr<V4l2Source::WireFormat> V4l2Source::CheckWireFormat(const v4l2_pix_format& pix, PixelFormat format) const {
+  WireFormat wire;
+  wire.fourcc = pix.pixelformat;
+  wire.format = format;
+  wire.width = static_cast<int>(pix.width);
+  wire.height = static_cast<int>(pix.height);
+  wire.bytesperline = pix.bytesperline;
+  wire.sizeimage = pix.sizeimage;
+  if (format == PixelFormat::kMJPEG) return wire;  // compressed: no rows; bytesused decides
+  // Raw rows: the driver's stride (bytesperline, which may include padding
+  // after each row) must hold a row, and sizeimage every row at that stride;
+  // otherwise rows would overlap or run past the buffer. 0 means the driver
+  // left the field unset: packed rows, and sizeimage from them.
+  const uint32_t bytes_per_pixel = BytesPerPixel(format);
+  const uint64_t row_bytes = static_cast<uint64_t>(pix.width) * bytes_per_pixel;
+  const std::string what = DeviceName() + " reports " + SizeText(wire.width, wire.height) + " " +
+                           FormatText(pix.pixelformat) + " with ";
+  const std::string advice = "; its driver is broken: choose another pixel format (e.g. MJPEG) or update the driver";
+  if (wire.bytesperline == 0) wire.bytesperline = static_cast<uint32_t>(row_bytes);
+  if (wire.bytesperline < row_bytes)
+    return Status(StatusCode::kUnsupported,
+                  what + "bytesperline " + std::to_string(wire.bytesperline) + ", less than the " +
+                      std::to_string(row_bytes) + " bytes (" + std::to_string(pix.width) + " pixels x " +
+                      std::to_string(bytes_per_pixel) + (bytes_per_pixel == 1 ? " byte" : " bytes") +
+                      ") one row needs" + advice);
+  const uint64_t image_bytes = static_cast<uint64_t>(wire.bytesperline) * pix.height;
+  if (wire.sizeimage == 0 && image_bytes <= UINT32_MAX) wire.sizeimage = static_cast<uint32_t>(image_bytes);
+  if (wire.sizeimage < image_bytes)
+    return Status(StatusCode::kUnsupported,
+                  what + "sizeimage " + std::to_string(wire.sizeimage) + ", less than the " +
+                      std::to_string(image_bytes) + " bytes (bytesperline " + std::to_string(wire.bytesperline) +
+                      " x " + std::to_string(pix.height) + " rows) a frame needs" + advice);
+  return wire;
+}
+
 Status V4l2Source::DoStart() {
   const StreamConfig& stream = config();
   v4l2_requestbuffers request{};
@@ -632,6 +635,22 @@ Status V4l2Source::DoStart() {
       Status status = ErrnoStatus("VIDIOC_QUERYBUF", errno);
       (void)StopStreaming();
       return status;
+    }
+    // A buffer that cannot hold the rows Configure() accepted would make every
+    // frame a "short raw frame": refuse it now, naming the numbers.
+    const size_t frame_bytes = wire_.format == PixelFormat::kMJPEG
+                                   ? 0
+                                   : static_cast<size_t>(wire_.bytesperline) * (wire_.height - 1) +
+                                         static_cast<size_t>(wire_.width) * BytesPerPixel(wire_.format);
+    if (buffer.length < frame_bytes) {
+      (void)StopStreaming();
+      return Status(StatusCode::kUnsupported,
+                    DeviceName() + " allocated capture buffer " + std::to_string(index) + " of " +
+                        std::to_string(buffer.length) + " bytes, less than the " + std::to_string(frame_bytes) +
+                        " bytes a " + SizeText(wire_.width, wire_.height) + " " + FormatText(wire_.fourcc) +
+                        " frame at bytesperline " + std::to_string(wire_.bytesperline) +
+                        " needs; its driver is broken: choose another pixel format (e.g. MJPEG) or update the "
+                        "driver");
     }
     void* data = syscalls_->Mmap(nullptr, buffer.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, buffer.m.offset);
     if (data == MAP_FAILED) {
@@ -767,15 +786,19 @@ void V4l2Source::DeliverBuffer(const v4l2_buffer& buffer) {
 Status V4l2Source::ConvertBuffer(const uint8_t* data, size_t bytesused, cv::Mat* out) const {
   const int width = wire_.width, height = wire_.height;
   if (wire_.format == PixelFormat::kMJPEG) {
-    // A frame cut short on the bus decodes "successfully" into grey rows, so
-    // require the end-of-image marker after the scan data (cameras may pad
-    // after it; entropy-coded data never contains FF D9).
-    std::optional<JpegLayout> layout = ParseJpegHeader(data, bytesused);
-    if (!layout) return Status(StatusCode::kCorrupt, "MJPEG frame with a damaged header");
-    size_t end = bytesused;
-    while (end >= layout->scan_offset + 2 && !(data[end - 2] == 0xFF && data[end - 1] == 0xD9)) --end;
-    if (end < layout->scan_offset + 2) return Status(StatusCode::kCorrupt, "MJPEG frame without end-of-image marker");
-    const cv::Size size = layout->size;
+    // OpenCV 4.6's imdecode into a given Mat leaves it untouched (and returns
+    // it) when it cannot read the header, so the walk is what tells a damaged
+    // frame from a good one. A frame cut short on the bus decodes
+    // "successfully" into grey rows, so the walk must reach the end-of-image
+    // marker through the scan data; cameras may pad after it, and only
+    // [0, end_offset) is decoded.
+    const JpegWalk walk = WalkJpeg(data, bytesused, JpegWalkEnd::kEndOfImage);
+    if (!walk.header.has_sos) return Status(StatusCode::kCorrupt, "MJPEG frame with a damaged header");
+    if (walk.defect == JpegDefect::kTruncated)  // an ok() walk to kEndOfImage has reached EOI
+      return Status(StatusCode::kCorrupt, "MJPEG frame without end-of-image marker");
+    if (!walk.ok()) return Status(StatusCode::kCorrupt, "MJPEG frame with damaged scan data (" + walk.message + ")");
+    const size_t end = walk.header.end_offset;
+    const cv::Size size(walk.header.width, walk.header.height);
     // A size other than the negotiated one would make imdecode allocate.
     if (size != cv::Size(width, height)) return Status(StatusCode::kCorrupt, "MJPEG frame of an unexpected size");
     cv::Mat encoded(1, static_cast<int>(end), CV_8UC1, const_cast<uint8_t*>(data));
@@ -785,9 +808,10 @@ Status V4l2Source::ConvertBuffer(const uint8_t* data, size_t bytesused, cv::Mat*
     if (decoded.empty() || decoded.data != target) return Status(StatusCode::kCorrupt, "undecodable MJPEG frame");
     return Status::Ok();
   }
+  // Rows are read at the driver's stride (Configure() checked that it holds
+  // a row); the last row needs no padding after it.
   if (bytesused < static_cast<size_t>(wire_.bytesperline) * (height - 1) +
-                      static_cast<size_t>(width) * (wire_.format == PixelFormat::kYUYV ? 2
-                                                    : wire_.format == PixelFormat::kGray8 ? 1 : 3))
+                      static_cast<size_t>(width) * BytesPerPixel(wire_.format))
     return Status(StatusCode::kCorrupt, "short raw frame");
   uint8_t* pixels = const_cast<uint8_t*>(data);
   switch (wire_.format) {
@@ -1056,7 +1080,7 @@ StatusOr<std::vector<DeviceInfo>> EnumerateV4l2Devices(V4l2Syscalls& syscalls, c
     if (fd < 0) {
       int open_error = errno;
       if (open_error == ENOENT || open_error == ENODEV || open_error == ENXIO) continue;  // gone meanwhile
-      devices.push_back(DeviceInfo{"v4l2:" + path, "(cannot open)", "cannot open: " + ErrnoText(open_error)});
+      devices.push_back(DeviceInfo{"v4l2:" + path, "(cannot open)", "cannot open: " + ErrnoText(open_error), ""});
       continue;
     }
     v4l2_capability cap{};

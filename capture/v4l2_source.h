@@ -15,6 +15,13 @@
 //     artefacts to disturb feature matching);
 //   * but a format that offers the requested size (then the requested rate)
 //     beats a preferred one that does not.
+// Row stride: uncompressed frames are read row by row at the bytesperline the
+// driver answers to VIDIOC_S_FMT (rows may be padded, e.g. aligned to 32 or 64
+// bytes; the padding is skipped). Configure() refuses a driver whose
+// bytesperline is less than width x bytes per pixel, or whose sizeimage is less
+// than bytesperline x height (kInvalid, kUnsupported's message naming the
+// device and the numbers); 0 in either field counts as unset (packed rows).
+//
 // Sizes: the nearest offered size by |dw| + |dh| (stepwise ranges: clamped and
 // snapped to the step). Rates: the nearest offered interval, set with
 // VIDIOC_S_PARM. Whatever differs from the request makes Configure() return
@@ -98,6 +105,10 @@ class V4l2Source : public FrameSource {
   };
 
   std::string DeviceName() const;  // "/dev/video0 (HD Webcam)"
+  // The wire format from what S_FMT answered; kUnsupported, naming the device
+  // and the numbers, when bytesperline is less than a row (width x bytes per
+  // pixel) or sizeimage less than bytesperline x height.
+  StatusOr<WireFormat> CheckWireFormat(const v4l2_pix_format& pix, PixelFormat format) const;
   Status ErrnoStatus(const char* call, int error) const;
   void QueryControls();
   const DeviceControl* FindControl(ControlId id) const;

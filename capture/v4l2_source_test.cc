@@ -9,6 +9,7 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "capture/v4l2_fake_device.h"
 
@@ -587,6 +588,136 @@ TEST_F(V4l2SourceTest, ShortRawFramesAreSkippedAndCounted) {
   device->CorruptNextFrames(1, FakeCorruption::kTruncated);
   ASSERT_EQ(Collect(source.get(), 10).size(), 10u);
   EXPECT_EQ(source->Stats().errors, 1u);
+}
+
+// A device offering one uncompressed format at 320x240, 60 fps.
+FakeV4l2Device::Options OneRawFormat(uint32_t fourcc) {
+  FakeV4l2Format format;
+  format.fourcc = fourcc;
+  format.sizes = {{320, 240}};
+  format.frame_rates = {60.0};
+  FakeV4l2Device::Options options;
+  options.formats = {format};
+  return options;
+}
+
+// What the source must deliver for fake frame `frame_number` of `fourcc`:
+// the pattern itself for RGB24/BGR24 (lossless), its grey for GREY, and the
+// one OpenCV conversion of the fake's packed YUYV rows for YUYV.
+cv::Mat ExpectedFrame(uint32_t fourcc, cv::Size size, uint64_t frame_number) {
+  cv::Mat expected;
+  switch (fourcc) {
+    case V4L2_PIX_FMT_YUYV:
+      cv::cvtColor(FakeV4l2Device::WirePixels(fourcc, size, frame_number), expected, cv::COLOR_YUV2BGR_YUYV);
+      break;
+    case V4L2_PIX_FMT_GREY: cv::cvtColor(FakeV4l2Device::Pattern(size, frame_number), expected, cv::COLOR_BGR2GRAY); break;
+    default: expected = FakeV4l2Device::Pattern(size, frame_number); break;
+  }
+  return expected;
+}
+
+// Drivers may pad each row (bytesperline > width x bytes per pixel); the rows
+// must be read at that stride. The fake fills the padding with 0xA5, so a
+// reader assuming packed rows would shift every row after the first: the
+// frames must match exactly (no tolerance), including paddings that are not
+// a multiple of the pixel size.
+TEST_F(V4l2SourceTest, PaddedRowsAreReadAtTheDriversStrideExactly) {
+  struct Case {
+    uint32_t fourcc;
+    PixelFormat format;
+    int bytes_per_pixel;
+    uint32_t padding;
+  };
+  for (const Case& c : {Case{V4L2_PIX_FMT_RGB24, PixelFormat::kRGB8, 3, 64},
+                        Case{V4L2_PIX_FMT_RGB24, PixelFormat::kRGB8, 3, 4},
+                        Case{V4L2_PIX_FMT_BGR24, PixelFormat::kBGR8, 3, 7},
+                        Case{V4L2_PIX_FMT_GREY, PixelFormat::kGray8, 1, 13},
+                        Case{V4L2_PIX_FMT_YUYV, PixelFormat::kYUYV, 2, 6}}) {
+    SCOPED_TRACE(std::string(PixelFormatName(c.format)) + " padding " + std::to_string(c.padding));
+    syscalls_ = std::make_shared<FakeV4l2Syscalls>();
+    FakeV4l2Device::Options options = OneRawFormat(c.fourcc);
+    options.row_padding = c.padding;
+    AddDevice(options);
+    auto source = MakeSource();
+    StreamConfig config = MakeConfig(320, 240, c.format, 60);
+    StartStream(source.get(), &config);
+    std::vector<Frame> frames = Collect(source.get(), 3);
+    ASSERT_EQ(frames.size(), 3u);
+    const uint32_t bytesperline = 320 * c.bytes_per_pixel + c.padding;
+    for (const Frame& frame : frames) {
+      EXPECT_EQ(frame.source_format, c.format);
+      EXPECT_EQ(frame.metadata.at("v4l2_bytesused"), std::to_string(bytesperline * 240));
+      const uint64_t number = std::stoull(frame.metadata.at("v4l2_sequence"));
+      const cv::Mat expected = ExpectedFrame(c.fourcc, {320, 240}, number);
+      ASSERT_EQ(frame.image.size(), expected.size());
+      ASSERT_EQ(frame.image.type(), expected.type());
+      EXPECT_EQ(cv::norm(frame.image, expected, cv::NORM_INF), 0.0) << "frame " << number;
+    }
+    source->Close();
+  }
+}
+
+// A bytesperline below width x bytes per pixel cannot hold a row: such a
+// driver is refused at Configure(), naming the device and the numbers,
+// instead of reading rows that overlap.
+TEST_F(V4l2SourceTest, BytesPerLineSmallerThanARowIsRefused) {
+  struct Case {
+    uint32_t fourcc;
+    PixelFormat format;
+    uint32_t reported;
+    std::string needed;
+  };
+  for (const Case& c : {Case{V4L2_PIX_FMT_RGB24, PixelFormat::kRGB8, 954, "960 bytes (320 pixels x 3 bytes)"},
+                        Case{V4L2_PIX_FMT_YUYV, PixelFormat::kYUYV, 320, "640 bytes (320 pixels x 2 bytes)"},
+                        Case{V4L2_PIX_FMT_GREY, PixelFormat::kGray8, 319, "320 bytes (320 pixels x 1 byte)"}}) {
+    SCOPED_TRACE(PixelFormatName(c.format));
+    syscalls_ = std::make_shared<FakeV4l2Syscalls>();
+    FakeV4l2Device::Options options = OneRawFormat(c.fourcc);
+    options.reported_bytesperline = c.reported;
+    auto device = AddDevice(options);
+    auto source = MakeSource();
+    ASSERT_TRUE(source->Open().ok());
+    StreamConfig config = MakeConfig(320, 240, c.format, 60);
+    std::string message;
+    EXPECT_EQ(source->Configure(&config, &message), ConfigStatus::kInvalid) << message;
+    EXPECT_NE(message.find("/dev/video0 (Fake V4L2 Camera)"), std::string::npos) << message;
+    EXPECT_NE(message.find("bytesperline " + std::to_string(c.reported)), std::string::npos) << message;
+    EXPECT_NE(message.find(c.needed), std::string::npos) << message;
+    EXPECT_NE(message.find(std::string("320x240 ") + PixelFormatName(c.format)), std::string::npos) << message;
+    EXPECT_EQ(source->Start().code(), StatusCode::kFailedPrecondition);
+    EXPECT_FALSE(device->streaming());
+    source->Close();
+  }
+}
+
+// sizeimage must hold bytesperline x height bytes.
+TEST_F(V4l2SourceTest, SizeImageSmallerThanItsRowsIsRefused) {
+  FakeV4l2Device::Options options = OneRawFormat(V4L2_PIX_FMT_RGB24);
+  options.row_padding = 4;                  // bytesperline 964
+  options.reported_sizeimage = 964 * 240 - 1;  // 231359
+  auto device = AddDevice(options);
+  auto source = MakeSource();
+  ASSERT_TRUE(source->Open().ok());
+  StreamConfig config = MakeConfig(320, 240, PixelFormat::kRGB8, 60);
+  std::string message;
+  EXPECT_EQ(source->Configure(&config, &message), ConfigStatus::kInvalid) << message;
+  EXPECT_NE(message.find("/dev/video0 (Fake V4L2 Camera)"), std::string::npos) << message;
+  EXPECT_NE(message.find("sizeimage 231359"), std::string::npos) << message;
+  EXPECT_NE(message.find("231360 bytes (bytesperline 964 x 240 rows)"), std::string::npos) << message;
+  EXPECT_FALSE(device->streaming());
+
+  // The same padded stride with a sizeimage that holds it streams.
+  syscalls_ = std::make_shared<FakeV4l2Syscalls>();
+  options.reported_sizeimage = 0;
+  AddDevice(options);
+  source = MakeSource();
+  StartStream(source.get(), &config);
+  std::vector<Frame> frames = Collect(source.get(), 1);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(cv::norm(frames[0].image,
+                     ExpectedFrame(V4L2_PIX_FMT_RGB24, {320, 240}, std::stoull(frames[0].metadata.at("v4l2_sequence"))),
+                     cv::NORM_INF),
+            0.0);
 }
 
 TEST_F(V4l2SourceTest, EnumeratesCaptureNodesOfADeviceDirectory) {

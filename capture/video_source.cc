@@ -1,12 +1,11 @@
 #include "capture/video_source.h"
 
-#include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
-#include <map>
+#include <optional>
 
 #include "capture/source_registry.h"
+#include "capture/uri.h"
 
 namespace viewsphere {
 
@@ -24,29 +23,27 @@ Status VideoSourceOptions::Check() const {
 }
 
 StatusOr<VideoSourceOptions> ParseVideoLocation(const std::string& location, std::string* path) {
-  std::map<std::string, std::string> query;
-  VS_RETURN_IF_ERROR(SplitReplayLocation(location, path, &query));
+  StatusOr<UriLocation> uri = ParseUriLocation("video", location);
+  if (!uri.ok()) return uri.status();
+  *path = uri->path;
   if (path->empty())
     return Status(StatusCode::kInvalidArgument, "video: needs a file, e.g. video:/data/walk.mp4?realtime=1");
+  VS_RETURN_IF_ERROR(uri->RejectUnknownKeys({"fps", "realtime", "loop", "api"}));
   VideoSourceOptions options;
-  const std::string uri = "video:" + location;
-  for (const auto& [key, value] : query) {
+  for (const UriParam& param : uri->params) {
+    const std::string& key = param.key;
+    const std::string& value = param.value;
     if (key == "fps") {
-      char* end = nullptr;
-      errno = 0;
-      const double fps = std::strtod(value.c_str(), &end);
-      if (value.empty() || errno != 0 || end != value.c_str() + value.size())
-        return Status(StatusCode::kInvalidArgument, "fps=" + value + " in " + uri + " is not a number");
-      options.fps = fps;
+      StatusOr<double> fps = ParseUriDouble(*uri, param);
+      if (!fps.ok()) return fps.status();
+      options.fps = *fps;
     } else if (key == "realtime" || key == "loop") {
       std::optional<bool> b = ParseReplayBool(value);
-      if (!b) return Status(StatusCode::kInvalidArgument, key + "=" + value + " in " + uri + " must be 0 or 1");
+      if (!b)
+        return Status(StatusCode::kInvalidArgument, key + "=" + value + " in '" + uri->uri() + "' must be 0 or 1");
       (key == "loop" ? options.loop : options.real_time) = *b;
     } else if (key == "api") {
       options.api = value;
-    } else {
-      return Status(StatusCode::kInvalidArgument,
-                    "unknown option '" + key + "' in " + uri + "; known: fps, realtime, loop, api");
     }
   }
   VS_RETURN_IF_ERROR(options.Check());

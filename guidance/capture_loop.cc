@@ -6,15 +6,10 @@
 #include <filesystem>
 #include <set>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
-
-double Quantile(std::vector<double> values, double q) {
-  VS_CHECK(!values.empty());
-  const size_t k = std::min(values.size() - 1, static_cast<size_t>(q * static_cast<double>(values.size() - 1) + 0.5));
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
-  return values[k];
-}
 
 MatchStatistics ToMatchStatistics(const ShotMatchStatistics& stats) {
   MatchStatistics out;
@@ -289,8 +284,8 @@ StatusOr<ObjectVolume> CaptureLoop::Volume() const {
   for (int axis = 0; axis < 3; ++axis) {
     double lo = -frame.radius, hi = frame.radius;
     if (coords[axis].size() >= 10) {
-      lo = Quantile(coords[axis], options_.volume_quantile);
-      hi = Quantile(coords[axis], 1.0 - options_.volume_quantile);
+      lo = QuantileInPlace(&coords[axis], options_.volume_quantile);
+      hi = QuantileInPlace(&coords[axis], 1.0 - options_.volume_quantile);
     }
     const double pad = options_.volume_padding * std::max(hi - lo, 0.1 * frame.radius);
     volume.box_min[axis] = lo - pad;

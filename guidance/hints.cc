@@ -4,18 +4,13 @@
 #include <cmath>
 #include <cstdio>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-double MedianOf(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
 
 // Forward azimuth change in [0, 360) when walking in `direction`.
 double ForwardDelta(double from_deg, double to_deg, int direction) {
@@ -95,8 +90,9 @@ RingCoverage ComputeRingCoverage(const std::vector<RegisteredShot>& shots, int c
     azimuths.push_back(WrapDegrees(shots[i].pose.azimuth_deg));
   }
   ring.num_ring_shots = static_cast<int>(ring_shots.size());
-  ring.median_distance = MedianOf(distances);
-  ring.median_elevation_deg = MedianOf(elevations);
+  // 0 (not NaN) without shots / without ring shots, as RingCoverage starts.
+  ring.median_distance = distances.empty() ? 0.0 : Median(std::move(distances));
+  ring.median_elevation_deg = elevations.empty() ? 0.0 : Median(std::move(elevations));
   if (ring_shots.empty()) return ring;
 
   std::sort(azimuths.begin(), azimuths.end());

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <unordered_map>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
 
@@ -168,11 +170,7 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
     centers[camera.image_id] = c;
     distances.push_back(c.norm());
   }
-  double median_distance = 1.0;
-  if (!distances.empty()) {
-    std::nth_element(distances.begin(), distances.begin() + static_cast<std::ptrdiff_t>(distances.size() / 2), distances.end());
-    median_distance = distances[distances.size() / 2];
-  }
+  const double median_distance = distances.empty() ? 1.0 : Median(std::move(distances));
 
   std::vector<Eigen::Vector3d> observers;
   const size_t stride = options.max_points > 0 && view.points.size() > static_cast<size_t>(options.max_points)

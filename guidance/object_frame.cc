@@ -5,25 +5,16 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-double Median(std::vector<double> values) {
-  VS_CHECK(!values.empty());
-  auto mid = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), mid, values.end());
-  return *mid;
-}
-
-double Quantile(std::vector<double> values, double q) {
-  VS_CHECK(!values.empty());
-  std::sort(values.begin(), values.end());
-  const size_t index = std::min(values.size() - 1, static_cast<size_t>(q * static_cast<double>(values.size() - 1) + 0.5));
-  return values[index];
-}
+// Mean cosine between the cameras' image-up and the regression plane's normal
+// above which it gives the normal its sign (60°: cameras on their side fall below).
+constexpr double kClearUpCos = 0.5;
 
 // Least-squares intersection of the optical axes: argmin sum of squared
 // distances to the lines (C_i, v_i). Returns false when the axes are (nearly)
@@ -162,7 +153,7 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
     if (!view.points.empty()) {
       std::vector<double> depths;
       for (const ScenePoint& p : view.points) depths.push_back((p.xyz - mean_center).dot(mean_axis));
-      depth = Median(depths);
+      depth = Median(std::move(depths));
     }
     if (!(depth > 0.0)) {
       double baseline = 0.0;
@@ -187,7 +178,7 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
       std::vector<double> coords;
       coords.reserve(gated.size());
       for (const Eigen::Vector3d& p : gated) coords.push_back(p[k]);
-      median[k] = Median(coords);
+      median[k] = Median(std::move(coords));
     }
     std::vector<std::pair<double, size_t>> by_distance;
     for (size_t i = 0; i < gated.size(); ++i) by_distance.emplace_back((gated[i] - median).norm(), i);
@@ -211,7 +202,7 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
   if (!kept.empty()) {
     std::vector<double> spread;
     for (const Eigen::Vector3d& p : kept) spread.push_back((p - frame.center).norm());
-    frame.radius = Quantile(spread, options.radius_quantile);
+    frame.radius = QuantileInPlace(&spread, options.radius_quantile);
   }
   if (!(frame.radius > 1e-9 * median_camera_distance) || kept.empty()) frame.radius = median_camera_distance / 3.0;
 
@@ -236,8 +227,12 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
     }
   }
 
-  // z-axis: regression plane of the camera centres plus the weighted object
-  // centre, when well conditioned and consistent with how the cameras are held.
+  // z-axis (seed 002): the normal of the regression plane of the camera
+  // centres plus the weighted object centre, whenever the centres span a
+  // well-conditioned plane. The checks and the sign do not depend on how the
+  // cameras are rolled (portrait, on its side): per camera they use the image
+  // axis (right or down) nearest the normal as its up/down, and the other one
+  // as its horizon.
   Eigen::Vector3d up = mean_up;
   frame.up_source = UpSource::kMeanUp;
   bool have_up = false;
@@ -250,10 +245,34 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
     cov += w_center * (frame.center - mean) * (frame.center - mean).transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
     Eigen::Vector3d normal = eig.eigenvectors().col(0);
-    if (normal.dot(mean_up) < 0.0) normal = -normal;
+    // Sign: the cameras' image-up when it clearly points along the normal on
+    // average; cameras held on their side have it in the plane (their sum
+    // cancels around a ring), and the side the cameras are on decides (people
+    // shoot objects from above more than from below).
+    double up_cos = 0.0;
+    for (const Eigen::Vector3d& u : ups) up_cos += u.dot(normal) / static_cast<double>(n);
+    const double side = normal.dot(mean_center - frame.center);
+    if (std::abs(up_cos) >= kClearUpCos ? up_cos < 0.0 : side < 0.0) normal = -normal;
     const bool spans = AzimuthSpanDeg(centers, frame.center, normal) >= options.min_plane_span_deg;
-    const bool agrees = AngleBetweenDeg(normal, mean_up) <= options.max_plane_up_disagreement_deg &&
-                        (!have_horizon || AngleBetweenDeg(normal, horizon_up) <= options.max_plane_horizon_disagreement_deg);
+    // Each camera's image axis nearest the normal, and its other axis (the horizon).
+    std::vector<double> axis_angles;
+    Eigen::Matrix3d horizon_scatter = Eigen::Matrix3d::Zero();
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d down = -ups[i];
+      const bool rolled = std::abs(rights[i].dot(normal)) > std::abs(down.dot(normal));
+      const Eigen::Vector3d& vertical = rolled ? rights[i] : down;
+      const Eigen::Vector3d& horizontal = rolled ? down : rights[i];
+      axis_angles.push_back(AngleBetweenDeg(normal, vertical.dot(normal) >= 0.0 ? vertical : Eigen::Vector3d(-vertical)));
+      horizon_scatter += horizontal * horizontal.transpose();
+    }
+    bool agrees = Median(axis_angles) <= options.max_plane_up_disagreement_deg;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> horizon(horizon_scatter);
+    const double largest = horizon.eigenvalues()(2);
+    if (largest > 0.0 && horizon.eigenvalues()(1) / largest >= options.min_horizon_conditioning) {
+      Eigen::Vector3d plane_horizon_up = horizon.eigenvectors().col(0);
+      if (plane_horizon_up.dot(normal) < 0.0) plane_horizon_up = -plane_horizon_up;
+      agrees = agrees && AngleBetweenDeg(normal, plane_horizon_up) <= options.max_plane_horizon_disagreement_deg;
+    }
     if (spans && agrees) {
       up = normal;
       frame.up_source = UpSource::kRegressionPlane;

@@ -70,6 +70,33 @@ TEST(ObjectFrameTest, FullRingRecoversCenterUpAndSphericalPoses) {
   }
 }
 
+// A session shot in portrait or with the camera on its side gives the frame of
+// one shot upright: z is the ring's axis, not the cameras' mean image-up.
+TEST(ObjectFrameTest, RolledCamerasGiveTheFrameOfUprightOnes) {
+  for (double roll : {90.0, -90.0, 35.0}) {
+    for (uint64_t seed = 21; seed <= 23; ++seed) {
+      std::mt19937_64 rng(seed);
+      const Similarity gauge = RandomSimilarity(&rng);
+      std::vector<ShotSpec> shots = Ring(16, 22.5, 20.0, 4.0, 5.0);
+      std::vector<ShotSpec> rolled = shots;
+      for (ShotSpec& shot : rolled) shot.roll_deg = roll;
+      std::mt19937_64 rng_upright(seed * 100), rng_rolled(seed * 100);
+      const Layout upright_layout = NoisyLayout(shots, &rng_upright);
+      const Layout rolled_layout = NoisyLayout(rolled, &rng_rolled);
+      const ReconstructionView upright_view = MakeView(upright_layout.cameras, upright_layout.points, gauge);
+      const ReconstructionView rolled_view = MakeView(rolled_layout.cameras, rolled_layout.points, gauge);
+      StatusOr<ObjectFrame> upright = EstimateObjectFrame(upright_view, ObjectFrameOptions());
+      StatusOr<ObjectFrame> frame = EstimateObjectFrame(rolled_view, ObjectFrameOptions());
+      ASSERT_TRUE(upright.ok() && frame.ok());
+      EXPECT_EQ(frame->up_source, UpSource::kRegressionPlane) << "roll " << roll << " seed " << seed;
+      const Eigen::Vector3d truth = gauge.ApplyDirection(Eigen::Vector3d::UnitZ());
+      EXPECT_LT(AngleBetweenDeg(frame->Axis(2), truth), 2.0) << "roll " << roll << " seed " << seed;
+      EXPECT_LT(AngleBetweenDeg(frame->Axis(2), upright->Axis(2)), 1.0) << "roll " << roll << " seed " << seed;
+      EXPECT_NEAR(frame->CameraSpherical(rolled_view.cameras[3].cam_from_world).elevation_deg, 20.0, 4.0);
+    }
+  }
+}
+
 TEST(ObjectFrameTest, TiltedGaugeIsRecoveredNotAssumed) {
   // The object frame is tilted 20° against the gauge: the gauge's z is not up.
   std::mt19937_64 rng(7);

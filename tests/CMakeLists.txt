@@ -25,7 +25,7 @@ if(VIEWSPHERE_BUILD_TESTS)
   add_test(NAME layering.CheckCatchesAnUpwardInclude
     COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${_vs_bad_tree} -DMIN_FILES=2 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
   set_tests_properties(layering.CheckCatchesAnUpwardInclude PROPERTIES
-    PASS_REGULAR_EXPRESSION "recon/sfm/bad.cc \\(room recon/sfm\\) includes \"guidance/hints.h\".*1 include\\(s\\) break")
+    PASS_REGULAR_EXPRESSION "recon/sfm/bad.cc \\(room recon/sfm\\) includes \"guidance/hints.h\"; it may include only: capture")
 endif()
 
 # scripts/check_skips.py (run by scripts/test.sh after ctest) on authored
@@ -41,3 +41,10 @@ if(VIEWSPHERE_BUILD_TESTS)
   add_test(NAME skips.SetupFailureFailsEvenWhenListed COMMAND ${_vs_skips_run} 1
     "FAIL Setup.Broken: its suite's set-up failed" ${_vs_skips}/junit.xml ${_vs_skips}/allow_all.txt)
 endif()
+
+# Command-line values are refused with a message before anything runs.
+viewsphere_add_test(cli_args_test
+  SOURCES cli_args_test.cc
+  LIBS viewsphere_capture
+  TIMEOUT 120
+  CLI)

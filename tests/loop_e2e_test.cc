@@ -26,6 +26,7 @@ using viewsphere_test::Describe;
 using viewsphere_test::RunResult;
 using viewsphere_test::RunViewsphere;
 using viewsphere_test::TempDir;
+using viewsphere_test::WithTimeout;
 namespace fs = std::filesystem;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -108,7 +109,8 @@ TEST(LoopE2eTest, ReplayOfASyntheticWalkRegistersHintsAndWritesTheModel) {
   for (double az : {15.0, 105.0, 195.0, 285.0}) views.push_back({az, 50.0, 2.6});
   RenderFolder(tmp.Sub("walk"), views);
   const RunResult r = RunViewsphere(
-      tmp, {"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--json", "--camera-params", kCameraParams}, 240);
+      {"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--json", "--camera-params", kCameraParams},
+      WithTimeout(240));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_EQ(out.shots.size(), views.size()) << Describe(r);
@@ -145,7 +147,7 @@ TEST(LoopE2eTest, ReplayOfASyntheticWalkRegistersHintsAndWritesTheModel) {
   for (const ShotRecord& shot : snapshot.shots) registered += shot.status == ShotStatus::kRegistered ? 1 : 0;
   EXPECT_EQ(registered, out.summary["registered"].get<int>());
   // A second replay into the same session is refused, pointing at resume.
-  const RunResult again = RunViewsphere(tmp, {"replay", tmp.Sub("walk"), "--session", tmp.Sub("s")});
+  const RunResult again = RunViewsphere({"replay", tmp.Sub("walk"), "--session", tmp.Sub("s")}, WithTimeout(120));
   EXPECT_NE(again.exit_code, 0);
   EXPECT_NE(again.err.find("resume"), std::string::npos) << Describe(again);
 }
@@ -162,10 +164,9 @@ TEST(LoopE2eTest, ReplayOfTempleSparseRingRegistersMoreThanColmapsThirteen) {
     fs::create_symlink(temple + "/" + name, tmp.Sub("temple/") + name);
   }
   // templeSR_par.txt's K in COLMAP's pixel convention (+0.5 on the principal point).
-  const RunResult r = RunViewsphere(tmp,
-                                    {"replay", tmp.Sub("temple"), "--session", tmp.Sub("s"), "--json",
+  const RunResult r = RunViewsphere({"replay", tmp.Sub("temple"), "--session", tmp.Sub("s"), "--json",
                                      "--camera-params", "PINHOLE 1520.4,1525.9,302.82,247.37", "--no-colmap"},
-                                    240);
+                                    WithTimeout(240));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_EQ(out.shots.size(), 16u);
@@ -197,8 +198,8 @@ TEST(LoopE2eTest, AShotFarFromAllOthersFailsAsFarWithARemedy) {
   views.push_back({200.0, 20.0, 1.5});
   RenderFolder(tmp.Sub("far"), views);
   const RunResult r = RunViewsphere(
-      tmp, {"replay", tmp.Sub("far"), "--session", tmp.Sub("s"), "--json", "--camera-params", kCameraParams, "--no-colmap"},
-      180);
+      {"replay", tmp.Sub("far"), "--session", tmp.Sub("s"), "--json", "--camera-params", kCameraParams, "--no-colmap"},
+      WithTimeout(180));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_EQ(out.shots.size(), 6u);
@@ -227,10 +228,9 @@ TEST_P(FakeColmapTest, FinalAdjustmentFailureKeepsTheModelAndTheSession) {
   }
   fs::permissions(fake, fs::perms::owner_all);
   const auto start = std::chrono::steady_clock::now();
-  const RunResult r = RunViewsphere(tmp,
-                                    {"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--camera-params",
+  const RunResult r = RunViewsphere({"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--camera-params",
                                      kCameraParams, "--colmap-timeout", "3"},
-                                    180, {{"VIEWSPHERE_COLMAP", fake}});
+                                    WithTimeout(180).Env("VIEWSPHERE_COLMAP", fake));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   EXPECT_NE(r.err.find("colmap"), std::string::npos) << Describe(r);
@@ -251,23 +251,22 @@ INSTANTIATE_TEST_SUITE_P(CrashAndHang, FakeColmapTest, ::testing::Values("crash"
 TEST(LoopE2eTest, SigkillDuringAnUpdateThenResumeContinuesWithEverySavedShot) {
   TempDir tmp;
   RenderFolder(tmp.Sub("walk"), Ring(10, 25.0));
-  const std::string out_path = tmp.Sub("killed_out.txt"), err_path = tmp.Sub("killed_err.txt");
-  pid_t pid = viewsphere_test::Spawn({"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--json", "--camera-params",
-                                      kCameraParams, "--no-colmap"},
-                                     out_path, err_path);
+  viewsphere_test::ChildProcess killed = viewsphere_test::StartViewsphere(
+      {"replay", tmp.Sub("walk"), "--session", tmp.Sub("s"), "--json", "--camera-params", kCameraParams, "--no-colmap"},
+      WithTimeout(240));
   // Kill it while it works on the fifth shot: four outcome lines are out.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   int lines = 0;
   while (lines < 4 && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    const std::string text = viewsphere_test::ReadText(out_path);
+    const std::string text = killed.OutSoFar();
     lines = static_cast<int>(std::count(text.begin(), text.end(), '\n'));
   }
-  ASSERT_EQ(lines, 4) << viewsphere_test::ReadText(err_path);
-  ::kill(pid, SIGKILL);
-  EXPECT_EQ(viewsphere_test::WaitExit(pid), 128 + SIGKILL);
+  ASSERT_EQ(lines, 4) << killed.ErrSoFar();
+  killed.Signal(SIGKILL);
+  EXPECT_EQ(killed.Wait().exit_code, 128 + SIGKILL);
 
-  const RunResult r = RunViewsphere(tmp, {"resume", tmp.Sub("s"), "--json", "--no-colmap"}, 240);
+  const RunResult r = RunViewsphere({"resume", tmp.Sub("s"), "--json", "--no-colmap"}, WithTimeout(240));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_TRUE(out.summary.is_object()) << Describe(r);
@@ -291,8 +290,8 @@ TEST(LoopE2eTest, SigkillDuringAnUpdateThenResumeContinuesWithEverySavedShot) {
 
 TEST(LoopE2eTest, DemoReachesCompletenessOnRealSfm) {
   TempDir tmp;
-  const RunResult r =
-      RunViewsphere(tmp, {"demo", "--session", tmp.Sub("demo"), "--json", "--no-colmap", "--max-shots", "45"}, 290);
+  const RunResult r = RunViewsphere({"demo", "--session", tmp.Sub("demo"), "--json", "--no-colmap", "--max-shots", "45"},
+                                    WithTimeout(290));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   const ReplayOutput out = ParseJsonLines(r);
   ASSERT_TRUE(out.summary.is_object()) << Describe(r);
@@ -306,10 +305,9 @@ TEST(LoopE2eTest, DemoReachesCompletenessOnRealSfm) {
 TEST(LoopE2eTest, CaptureShowsHintsAndCoverageAndKeepsItsShots) {
   TempDir tmp;
   // The synthetic camera does not move: the shots have no baseline.
-  const RunResult r = RunViewsphere(tmp,
-                                    {"capture", "--camera", "synthetic:textured?width=320&height=240&msaa=1",
+  const RunResult r = RunViewsphere({"capture", "--camera", "synthetic:textured?width=320&height=240&msaa=1",
                                      "--session", tmp.Sub("s"), "--count", "3", "--interval", "0", "--no-colmap"},
-                                    120);
+                                    WithTimeout(120));
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   EXPECT_NE(r.out.find("next: start"), std::string::npos) << Describe(r);
   EXPECT_NE(r.out.find("coverage:"), std::string::npos) << Describe(r);

@@ -30,8 +30,15 @@ using namespace viewsphere_test;
 
 namespace fs = std::filesystem;
 
-nlohmann::json SessionJson(const TempDir& tmp, const std::string& dir, int* exit_code = nullptr) {
-  RunResult r = RunViewsphere(tmp, {"session", "info", dir, "--json"});
+// Timeouts of the runs (generous: the test machines are slow): `session info`
+// reads a few files, `record` encodes up to 40 frames, the fake GigE camera
+// grabs 3 to 5.
+const RunOptions kInfoRun = WithTimeout(60);
+const RunOptions kRecordRun = WithTimeout(120);
+const RunOptions kFakeCameraRun = WithTimeout(60);
+
+nlohmann::json SessionJson(const std::string& dir, int* exit_code = nullptr) {
+  RunResult r = RunViewsphere({"session", "info", dir, "--json"}, kInfoRun);
   if (exit_code) *exit_code = r.exit_code;
   nlohmann::json j = nlohmann::json::parse(r.out, nullptr, false);
   EXPECT_FALSE(j.is_discarded()) << Describe(r);
@@ -101,25 +108,26 @@ TEST(RecordE2eTest, FakeCameraRecordsAndResumes) {
   TempDir tmp;
   const std::string dir = tmp.Sub("fake");
   // The fake camera's test pattern scrolls by ~40 px a frame: let the motion test pass it.
-  RunResult first = RunViewsphere(tmp, {"record", "--camera", "aravis:Fake_1", "--session", dir, "--count", "5",
-                                        "--interval", "0.05", "--width", "640", "--height", "480", "--max-motion",
-                                        "1000"}, 60);
+  RunResult first = RunViewsphere({"record", "--camera", "aravis:Fake_1", "--session", dir, "--count", "5",
+                                   "--interval", "0.05", "--width", "640", "--height", "480", "--max-motion", "1000"},
+                                  kFakeCameraRun);
   ASSERT_EQ(first.exit_code, 0) << Describe(first);
   EXPECT_NE(first.out.find("shot 5/5 saved shots/0005.jpg"), std::string::npos) << Describe(first);
   EXPECT_NE(first.out.find("recorded 5 shots"), std::string::npos) << Describe(first);
-  nlohmann::json a = SessionJson(tmp, dir);
+  nlohmann::json a = SessionJson(dir);
   EXPECT_EQ(a["ok"], true);
   EXPECT_EQ(a["shot_count"], 5);
   EXPECT_EQ(a["camera"]["uri"], "aravis:Fake_1");
   EXPECT_EQ(a["shots"][0]["width"], 640);
 
-  RunResult second = RunViewsphere(tmp, {"record", "--camera", "aravis:Fake_1", "--session", dir, "--count", "3",
-                                         "--interval", "0.05", "--width", "640", "--height", "480", "--max-motion",
-                                         "1000", "--camera-params", "PINHOLE 600,600,320,240"}, 60);
+  RunResult second = RunViewsphere({"record", "--camera", "aravis:Fake_1", "--session", dir, "--count", "3",
+                                    "--interval", "0.05", "--width", "640", "--height", "480", "--max-motion", "1000",
+                                    "--camera-params", "PINHOLE 600,600,320,240"},
+                                   kFakeCameraRun);
   ASSERT_EQ(second.exit_code, 0) << Describe(second);
   EXPECT_NE(second.out.find("continuing session"), std::string::npos);
   EXPECT_NE(second.out.find("shot 8/8 saved shots/0008.jpg"), std::string::npos) << Describe(second);
-  nlohmann::json b = SessionJson(tmp, dir);
+  nlohmann::json b = SessionJson(dir);
   EXPECT_EQ(b["ok"], true);
   ASSERT_EQ(b["shot_count"], 8);
   for (int i = 0; i < 5; ++i) EXPECT_EQ(b["shots"][i]["checksum"], a["shots"][i]["checksum"]);
@@ -129,7 +137,7 @@ TEST(RecordE2eTest, FakeCameraRecordsAndResumes) {
   EXPECT_NE(second.err.find("saved without these intrinsics"), std::string::npos) << Describe(second);
 
   // Text form names the camera and every shot.
-  RunResult text = RunViewsphere(tmp, {"session", "info", dir});
+  RunResult text = RunViewsphere({"session", "info", dir}, kInfoRun);
   EXPECT_EQ(text.exit_code, 0) << Describe(text);
   EXPECT_NE(text.out.find("aravis:Fake_1"), std::string::npos);
   EXPECT_NE(text.out.find("shots/0008.jpg"), std::string::npos);
@@ -148,14 +156,14 @@ TEST(RecordE2eTest, ReplayFolderWithBadFiles) {
   WriteBytes(input + "/bad_huge.png", HugePng(100000, 100000));
 
   const std::string dir = tmp.Sub("replayed");
-  RunResult r = RunViewsphere(tmp, {"record", "--camera", "folder:" + input, "--session", dir});
+  RunResult r = RunViewsphere({"record", "--camera", "folder:" + input, "--session", dir}, kRecordRun);
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   for (const char* bad : {"bad_empty.jpg", "bad_cut.jpg", "bad_text.jpg", "bad_huge.png"})
     EXPECT_NE(r.err.find(bad), std::string::npos) << bad << " not named\n" << Describe(r);
   for (const char* good : {"good_0.jpg", "good_3.jpg"}) EXPECT_NE(r.out.find(good), std::string::npos) << Describe(r);
 
   int code = -1;
-  nlohmann::json j = SessionJson(tmp, dir, &code);
+  nlohmann::json j = SessionJson(dir, &code);
   EXPECT_EQ(code, 0);
   EXPECT_EQ(j["ok"], true);
   ASSERT_EQ(j["shot_count"], 4);
@@ -172,36 +180,36 @@ TEST(RecordE2eTest, SessionInfoReportsDamage) {
   fs::create_directories(input);
   for (int i = 0; i < 3; ++i) ASSERT_TRUE(cv::imwrite(input + "/f" + std::to_string(i) + ".jpg", SceneFrame(i, 320, 240)));
   const std::string dir = tmp.Sub("s");
-  RunResult r = RunViewsphere(tmp, {"record", "--camera", "folder:" + input, "--session", dir, "--camera-params",
-                          "PINHOLE 300,300,160,120"});
+  RunResult r = RunViewsphere({"record", "--camera", "folder:" + input, "--session", dir, "--camera-params",
+                          "PINHOLE 300,300,160,120"}, kRecordRun);
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
 
   fs::remove(dir + "/shots/0002.jpg");
-  RunResult info = RunViewsphere(tmp, {"session", "info", dir});
+  RunResult info = RunViewsphere({"session", "info", dir}, kInfoRun);
   EXPECT_NE(info.exit_code, 0) << Describe(info);
   EXPECT_NE(info.err.find("shots/0002.jpg"), std::string::npos) << Describe(info);
   int code = 0;
-  nlohmann::json j = SessionJson(tmp, dir, &code);
+  nlohmann::json j = SessionJson(dir, &code);
   EXPECT_NE(code, 0);
   EXPECT_EQ(j["ok"], false);
 
   // Recording into it refuses too, naming the file, and changes nothing.
-  RunResult again = RunViewsphere(tmp, {"record", "--camera", "folder:" + input, "--session", dir});
+  RunResult again = RunViewsphere({"record", "--camera", "folder:" + input, "--session", dir}, kRecordRun);
   EXPECT_NE(again.exit_code, 0);
   EXPECT_NE(again.err.find("shots/0002.jpg"), std::string::npos) << Describe(again);
 
   // A corrupt JPEG and a broken manifest.
   fs::copy_file(dir + "/shots/0001.jpg", dir + "/shots/0002.jpg");
   WriteBytes(dir + "/shots/0003.jpg", "garbage");
-  RunResult corrupt = RunViewsphere(tmp, {"session", "info", dir});
+  RunResult corrupt = RunViewsphere({"session", "info", dir}, kInfoRun);
   EXPECT_NE(corrupt.exit_code, 0);
   EXPECT_NE(corrupt.err.find("shots/0002.jpg"), std::string::npos) << Describe(corrupt);  // checksum differs
   WriteBytes(dir + "/session.json", "{ not json");
-  RunResult manifest = RunViewsphere(tmp, {"session", "info", dir});
+  RunResult manifest = RunViewsphere({"session", "info", dir}, kInfoRun);
   EXPECT_NE(manifest.exit_code, 0);
   EXPECT_NE(manifest.err.find("session.json"), std::string::npos) << Describe(manifest);
 
-  RunResult not_session = RunViewsphere(tmp, {"session", "info", input});
+  RunResult not_session = RunViewsphere({"session", "info", input}, kInfoRun);
   EXPECT_NE(not_session.exit_code, 0);
   EXPECT_NE(not_session.err.find("not a viewsphere session"), std::string::npos) << Describe(not_session);
 }
@@ -227,7 +235,8 @@ TEST(RecordE2eTest, FullDiskGivesNoSpaceAndKeepsTheSession) {
   } unmount{mount_point};
 
   const std::string dir = mount_point + "/session";
-  RunResult r = RunViewsphere(tmp, {"record", "--camera", "folder:" + input, "--session", dir, "--jpeg-quality", "100"});
+  RunResult r =
+      RunViewsphere({"record", "--camera", "folder:" + input, "--session", dir, "--jpeg-quality", "100"}, kRecordRun);
   EXPECT_EQ(r.exit_code, 5) << Describe(r);  // kNoSpace
   EXPECT_NE(r.err.find("no space left"), std::string::npos) << Describe(r);
   EXPECT_NE(r.err.find("--session"), std::string::npos) << Describe(r);
@@ -236,7 +245,7 @@ TEST(RecordE2eTest, FullDiskGivesNoSpaceAndKeepsTheSession) {
   EXPECT_LT(saved.size(), 12u);
 
   int code = -1;
-  nlohmann::json j = SessionJson(tmp, dir, &code);
+  nlohmann::json j = SessionJson(dir, &code);
   EXPECT_EQ(code, 0) << j.dump(2);
   EXPECT_EQ(j["ok"], true);
   EXPECT_EQ(SessionFiles(j), saved);
@@ -256,25 +265,24 @@ TEST(RecordE2eTest, SigkillAtRandomMomentsLosesNothingPrinted) {
   int killed_mid_run = 0;
   for (int kill = 0; kill < 4; ++kill) {
     SCOPED_TRACE("kill " + std::to_string(kill));
-    const std::string out = tmp.Sub("kill_out" + std::to_string(kill));
-    const std::string err = tmp.Sub("kill_err" + std::to_string(kill));
-    pid_t pid = Spawn({"record", "--camera", "folder:" + input, "--session", dir}, out, err);
+    ChildProcess recorder = StartViewsphere({"record", "--camera", "folder:" + input, "--session", dir}, kRecordRun);
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
-    ::kill(pid, SIGKILL);
-    int code = WaitExit(pid);
-    std::set<std::string> now = SavedFiles(ReadText(out));
+    recorder.Signal(SIGKILL);
+    const RunResult killed = recorder.Wait();
+    int code = killed.exit_code;
+    std::set<std::string> now = SavedFiles(killed.out);
     printed.insert(now.begin(), now.end());
     if (code == 128 + SIGKILL) ++killed_mid_run;
     if (code != 128 + SIGKILL) {
       // It finished before the kill: then it must have succeeded.
-      EXPECT_EQ(code, 0) << ReadText(err);
+      EXPECT_EQ(code, 0) << killed.err;
     }
     if (!fs::exists(dir + "/session.json")) {
       EXPECT_TRUE(printed.empty());
       continue;
     }
     int info_code = -1;
-    nlohmann::json j = SessionJson(tmp, dir, &info_code);
+    nlohmann::json j = SessionJson(dir, &info_code);
     ASSERT_EQ(info_code, 0) << j.dump(2);
     std::set<std::string> present = SessionFiles(j);
     for (const std::string& file : printed) EXPECT_TRUE(present.count(file)) << file << " was printed as saved";
@@ -283,25 +291,28 @@ TEST(RecordE2eTest, SigkillAtRandomMomentsLosesNothingPrinted) {
   EXPECT_GE(killed_mid_run, 2) << "the recorders finished before the kills";
 
   // SIGINT finishes cleanly with the summary.
-  const std::string out = tmp.Sub("int_out");
-  pid_t pid = Spawn({"record", "--camera", "folder:" + input + "?fps=10", "--session", dir}, out, tmp.Sub("int_err"));
+  ChildProcess interrupted =
+      StartViewsphere({"record", "--camera", "folder:" + input + "?fps=10", "--session", dir}, kRecordRun);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  ::kill(pid, SIGINT);
-  EXPECT_EQ(WaitExit(pid), 0) << ReadText(tmp.Sub("int_err"));
-  EXPECT_NE(ReadText(out).find("stopped early, the session is saved"), std::string::npos) << ReadText(out);
-  nlohmann::json j = SessionJson(tmp, dir);
+  interrupted.Signal(SIGINT);
+  const RunResult stopped = interrupted.Wait();
+  EXPECT_EQ(stopped.exit_code, 0) << stopped.err;
+  EXPECT_NE(stopped.out.find("stopped early, the session is saved"), std::string::npos) << stopped.out;
+  nlohmann::json j = SessionJson(dir);
   EXPECT_EQ(j["ok"], true);
   EXPECT_TRUE(j["problems"].empty()) << j["problems"].dump(2);
 }
 
 TEST(RecordE2eTest, MissingDeviceAndBusySession) {
   TempDir tmp;
-  RunResult missing = RunViewsphere(tmp, {"record", "--camera", "aravis:NoSuchCamera_9", "--session", tmp.Sub("s")});
+  RunResult missing =
+      RunViewsphere({"record", "--camera", "aravis:NoSuchCamera_9", "--session", tmp.Sub("s")}, kRecordRun);
   EXPECT_NE(missing.exit_code, 0);
   EXPECT_NE(missing.err.find("NoSuchCamera_9"), std::string::npos) << Describe(missing);
   EXPECT_FALSE(fs::exists(tmp.Sub("s/session.json")));
 
-  RunResult bad_folder = RunViewsphere(tmp, {"record", "--camera", "folder:" + tmp.Sub("nowhere"), "--session", tmp.Sub("s")});
+  RunResult bad_folder =
+      RunViewsphere({"record", "--camera", "folder:" + tmp.Sub("nowhere"), "--session", tmp.Sub("s")}, kRecordRun);
   EXPECT_NE(bad_folder.exit_code, 0);
   EXPECT_NE(bad_folder.err.find("nowhere"), std::string::npos) << Describe(bad_folder);
 
@@ -310,17 +321,18 @@ TEST(RecordE2eTest, MissingDeviceAndBusySession) {
   fs::create_directories(input);
   for (int i = 0; i < 30; ++i) ASSERT_TRUE(cv::imwrite(input + "/f" + std::to_string(i) + ".jpg", SceneFrame(i, 320, 240)));
   const std::string dir = tmp.Sub("busy");
-  pid_t first = Spawn({"record", "--camera", "folder:" + input + "?fps=5", "--session", dir}, tmp.Sub("busy_out"),
-                      tmp.Sub("busy_err"));
+  ChildProcess first =
+      StartViewsphere({"record", "--camera", "folder:" + input + "?fps=5", "--session", dir}, kRecordRun);
   for (int i = 0; i < 200 && !fs::exists(dir + "/session.json"); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(25));
-  RunResult second = RunViewsphere(tmp, {"record", "--camera", "folder:" + input, "--session", dir});
+  RunResult second = RunViewsphere({"record", "--camera", "folder:" + input, "--session", dir}, kRecordRun);
   EXPECT_NE(second.exit_code, 0) << Describe(second);
   EXPECT_NE(second.err.find("being written by another recorder"), std::string::npos) << Describe(second);
   EXPECT_NE(second.err.find(dir), std::string::npos) << Describe(second);
-  ::kill(first, SIGTERM);
-  EXPECT_EQ(WaitExit(first), 0) << ReadText(tmp.Sub("busy_err"));
-  nlohmann::json j = SessionJson(tmp, dir);
+  first.Signal(SIGTERM);
+  const RunResult terminated = first.Wait();
+  EXPECT_EQ(terminated.exit_code, 0) << terminated.err;
+  nlohmann::json j = SessionJson(dir);
   EXPECT_EQ(j["ok"], true);
 }
 

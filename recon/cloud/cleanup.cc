@@ -13,6 +13,8 @@
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/utility/Random.h>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
 
@@ -21,13 +23,6 @@ using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid), values.end());
-  return values[mid];
 }
 
 // Splits `alive` into kept and removed by `keep(point index)`; the stage gets
@@ -81,9 +76,10 @@ double ResidualSigma(const PointCloud& cloud, const std::vector<size_t>& indices
     const double r = plane.head<3>().dot(cloud.points_[i]) + plane[3];
     if (std::abs(r) < band) residuals.push_back(r);
   }
+  if (residuals.empty()) return 0.0;  // no point in the band: no spread
   const double centre = Median(residuals);
   for (double& r : residuals) r = std::abs(r - centre);
-  return 1.4826 * Median(residuals);
+  return 1.4826 * Median(std::move(residuals));
 }
 
 std::optional<SupportPlane> FindSupportPlane(const PointCloud& cloud, const std::vector<size_t>& alive,
@@ -189,7 +185,7 @@ double MedianPointSpacing(const PointCloud& cloud, size_t max_samples) {
     // The nearest neighbour of a point is itself; ask for two.
     if (tree.SearchKNN(cloud.points_[i], 2, indices, squared) == 2) distances.push_back(std::sqrt(squared[1]));
   }
-  return Median(std::move(distances));
+  return distances.empty() ? 0.0 : Median(std::move(distances));
 }
 
 StatusOr<CleanupResult> AutomaticCleanup(const PointCloud& cloud, const ObjectVolume* volume,

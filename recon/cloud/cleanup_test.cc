@@ -25,20 +25,11 @@ class AutomaticCleanupTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string((fs::temp_directory_path() / ("vs_cleanup_" + std::to_string(::getpid()))).string());
     fs::remove_all(*dir_);
-    world_ = new SyntheticWorld(SyntheticSceneOptions());
-    auto renderer = Renderer::Create();
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    SyntheticSessionOptions options;
-    options.width = 160;
-    options.height = 120;
-    options.focal_px = 150.0;
-    options.ring_views = 4;
-    options.upper_views = 2;
-    options.sparse_samples = 200;
-    options.render.msaa_samples = 1;
-    auto truth = MakeSyntheticSession(*dir_, *world_, renderer->get(), options);
-    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
-    truth_ = new SyntheticSessionTruth(*truth);
+    SyntheticSessionOptions options = SmallSessionOptions(160, 120, 150.0, 4, 2, 200);
+    auto session = MakeDefaultSyntheticSession(*dir_, options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    world_ = session->world.release();
+    truth_ = new SyntheticSessionTruth(session->truth);
     auto volume = ReadObjectVolume(*dir_ + "/model/object.json");
     ASSERT_TRUE(volume.ok()) << volume.status().ToString();
     volume_ = new ObjectVolume(*volume);

@@ -2,7 +2,6 @@
 // synthetic session whose SESSION/dense/fused.ply this test writes from
 // ground-truth surface samples (labels known), and the CLI's refusals of bad
 // input that must never replace an existing cleaned.ply or mesh.ply.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -21,22 +20,20 @@
 #include "recon/cloud/ply.h"
 #include "recon/sfm/object_volume.h"
 #include "recon/cloud/test_util.h"
+#include "tests/e2e_util.h"
 
 namespace viewsphere {
 namespace {
 namespace fs = std::filesystem;
 using testing_util::PointLabel;
 
-// Runs the viewsphere executable with `arguments`; stdout+stderr and the exit code.
-std::string RunViewsphere(const std::string& arguments, int* exit_code) {
-  const std::string command = std::string("'") + VIEWSPHERE_EXE + "' " + arguments + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe != nullptr && fgets(buffer, sizeof(buffer), pipe) != nullptr) output += buffer;
-  const int status = pipe ? pclose(pipe) : -1;
-  *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return output;
+// Runs the viewsphere executable with `args`; stdout+stderr and the exit code.
+// clean and mesh on this small session take seconds; generous for slow machines.
+std::string RunViewsphere(const std::vector<std::string>& args, int* exit_code) {
+  const viewsphere_test::RunResult r =
+      viewsphere_test::RunViewsphere(args, viewsphere_test::WithTimeout(150).MergeOutput());
+  *exit_code = r.exit_code;
+  return r.out;
 }
 
 std::string ReadBytes(const std::string& path) {
@@ -52,20 +49,11 @@ class CloudE2ETest : public ::testing::Test {
     root_ = new std::string((fs::temp_directory_path() / ("vs_cloud_e2e_" + std::to_string(::getpid()))).string());
     fs::remove_all(*root_);
     session_ = new std::string(*root_ + "/session");
-    world_ = new SyntheticWorld(SyntheticSceneOptions());
-    auto renderer = Renderer::Create();
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    SyntheticSessionOptions options;
-    options.width = 320;
-    options.height = 240;
-    options.focal_px = 300.0;
-    options.ring_views = 6;
-    options.upper_views = 3;
-    options.sparse_samples = 300;
-    options.render.msaa_samples = 1;
-    auto truth = MakeSyntheticSession(*session_, *world_, renderer->get(), options);
-    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
-    truth_ = new SyntheticSessionTruth(*truth);
+    SyntheticSessionOptions options = SmallSessionOptions(320, 240, 300.0, 6, 3, 300);
+    auto session = MakeDefaultSyntheticSession(*session_, options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    world_ = session->world.release();
+    truth_ = new SyntheticSessionTruth(session->truth);
     testing_util::LabelledCloudOptions cloud_options;
     cloud_options.object_samples = 20000;
     cloud_options.scene_samples = 40000;
@@ -107,7 +95,7 @@ testing_util::LabelledCloud* CloudE2ETest::input_ = nullptr;
 
 TEST_F(CloudE2ETest, CleanKeepsTheObjectAndReplaysItsEditList) {
   int code = 0;
-  const std::string output = RunViewsphere("clean '" + *session_ + "'", &code);
+  const std::string output = RunViewsphere({"clean", *session_}, &code);
   ASSERT_EQ(code, 0) << output;
   EXPECT_NE(output.find("clean: plane: removed"), std::string::npos) << output;
   auto cleaned = ReadCloudPly(*session_ + "/dense/cleaned.ply");
@@ -131,7 +119,7 @@ TEST_F(CloudE2ETest, CleanKeepsTheObjectAndReplaysItsEditList) {
   // The recorded edit list replays to the same file.
   const std::string first = ReadBytes(*session_ + "/dense/cleaned.ply");
   fs::copy_file(*session_ + "/dense/clean_edits.json", *root_ + "/edits.json", fs::copy_options::overwrite_existing);
-  const std::string replay = RunViewsphere("clean '" + *session_ + "' --edits '" + *root_ + "/edits.json'", &code);
+  const std::string replay = RunViewsphere({"clean", *session_, "--edits", *root_ + "/edits.json"}, &code);
   ASSERT_EQ(code, 0) << replay;
   EXPECT_EQ(ReadBytes(*session_ + "/dense/cleaned.ply"), first);
 }
@@ -139,10 +127,10 @@ TEST_F(CloudE2ETest, CleanKeepsTheObjectAndReplaysItsEditList) {
 TEST_F(CloudE2ETest, MeshIsCloseToTheTrueObjectAndColouredFromTheImages) {
   int code = 0;
   if (!fs::exists(*session_ + "/dense/cleaned.ply")) {
-    const std::string output = RunViewsphere("clean '" + *session_ + "'", &code);
+    const std::string output = RunViewsphere({"clean", *session_}, &code);
     ASSERT_EQ(code, 0) << output;
   }
-  const std::string output = RunViewsphere("mesh '" + *session_ + "' --threads 1", &code);
+  const std::string output = RunViewsphere({"mesh", *session_, "--threads", "1"}, &code);
   ASSERT_EQ(code, 0) << output;
   auto mesh = ReadMeshPly(*session_ + "/mesh/mesh.ply");
   ASSERT_TRUE(mesh.ok()) << mesh.status().ToString();
@@ -194,13 +182,13 @@ TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
   fs::create_directories(dir + "/dense");
   fs::create_directories(dir + "/mesh");
   int code = 0;
-  std::string output = RunViewsphere("clean '" + dir + "'", &code);
+  std::string output = RunViewsphere({"clean", dir}, &code);
   EXPECT_EQ(code, 3) << output;
   EXPECT_NE(output.find("fused.ply does not exist"), std::string::npos) << output;
-  output = RunViewsphere("mesh '" + dir + "'", &code);
+  output = RunViewsphere({"mesh", dir}, &code);
   EXPECT_EQ(code, 3) << output;
   EXPECT_NE(output.find("viewsphere dense"), std::string::npos) << output;
-  output = RunViewsphere("clean '" + *root_ + "/no-such-session'", &code);
+  output = RunViewsphere({"clean", *root_ + "/no-such-session"}, &code);
   EXPECT_NE(code, 0) << output;
 
   // Existing outputs that must survive every failure below.
@@ -213,7 +201,7 @@ TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
   };
 
   ASSERT_TRUE(WriteCloudPly(dir + "/dense/fused.ply", open3d::geometry::PointCloud()).ok());
-  output = RunViewsphere("clean '" + dir + "'", &code);
+  output = RunViewsphere({"clean", dir}, &code);
   EXPECT_EQ(code, 1) << output;
   EXPECT_NE(output.find("holds no points"), std::string::npos) << output;
   outputs_intact();
@@ -221,18 +209,18 @@ TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
   open3d::geometry::PointCloud tiny;
   for (int i = 0; i < 20; ++i) tiny.points_.emplace_back(0.01 * i, 0.0, 0.0);
   ASSERT_TRUE(WriteCloudPly(dir + "/dense/fused.ply", tiny).ok());
-  output = RunViewsphere("clean '" + dir + "'", &code);
+  output = RunViewsphere({"clean", dir}, &code);
   EXPECT_EQ(code, 1) << output;
   EXPECT_NE(output.find("20 points"), std::string::npos) << output;
   outputs_intact();
 
   // mesh reads cleaned.ply first: a damaged one is reported, not meshed.
-  output = RunViewsphere("mesh '" + dir + "'", &code);
+  output = RunViewsphere({"mesh", dir}, &code);
   EXPECT_EQ(code, 4) << output;
   EXPECT_NE(output.find("cleaned.ply"), std::string::npos) << output;
   outputs_intact();
   fs::rename(dir + "/dense/cleaned.ply", dir + "/dense/cleaned.keep");
-  output = RunViewsphere("mesh '" + dir + "'", &code);  // the tiny fused.ply
+  output = RunViewsphere({"mesh", dir}, &code);  // the tiny fused.ply
   EXPECT_EQ(code, 1) << output;
   EXPECT_NE(output.find("20 points"), std::string::npos) << output;
   fs::rename(dir + "/dense/cleaned.keep", dir + "/dense/cleaned.ply");
@@ -240,18 +228,18 @@ TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
 
   std::ofstream(dir + "/edits.json") << "{\"version\": 1, \"edits\": [\n  {\"op\": \"delete_box\", \"center\": [0, 0, 0], "
                                         "\"half_size\": [1, -1, 1]}\n]}\n";
-  output = RunViewsphere("clean '" + dir + "' --edits '" + dir + "/edits.json'", &code);
+  output = RunViewsphere({"clean", dir, "--edits", dir + "/edits.json"}, &code);
   EXPECT_EQ(code, 4) << output;
   EXPECT_NE(output.find("edits[0]"), std::string::npos) << output;
   EXPECT_NE(output.find("half_size"), std::string::npos) << output;
   std::ofstream(dir + "/edits.json") << "{\"version\": 1,\n \"edits\": [\n  {\"op\": \"delete_box\",,}\n]}\n";
-  output = RunViewsphere("clean '" + dir + "' --edits '" + dir + "/edits.json'", &code);
+  output = RunViewsphere({"clean", dir, "--edits", dir + "/edits.json"}, &code);
   EXPECT_EQ(code, 4) << output;
   EXPECT_NE(output.find("edits.json:3:"), std::string::npos) << output;
   outputs_intact();
 
   std::ofstream(dir + "/dense/fused.ply") << "ply\nformat binary_little_endian 1.0\nelement vertex 100\n";
-  output = RunViewsphere("clean '" + dir + "'", &code);
+  output = RunViewsphere({"clean", dir}, &code);
   EXPECT_EQ(code, 4) << output;
   outputs_intact();
 }

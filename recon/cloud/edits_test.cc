@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 #include <open3d/geometry/PointCloud.h>
+#include <open3d/geometry/TriangleMesh.h>
 
 #include "recon/cloud/ply.h"
 
@@ -349,6 +350,75 @@ TEST(CloudPly, WritesFloatBinaryAndReadsBack) {
   EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kCorrupt);
   fs::remove(path);
   EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kNotFound);
+}
+
+// A header that claims more elements than the file can hold is refused
+// before Open3D allocates them (4e9 vertices would be 96 GB of points).
+TEST(CloudPly, HeaderCountsBeyondTheFileAreRefusedBeforeReading) {
+  const fs::path dir = fs::temp_directory_path() / ("vs_ply_header_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  auto write = [&](const std::string& name, const std::string& header, size_t body_bytes) {
+    const std::string path = (dir / name).string();
+    std::ofstream out(path, std::ios::binary);
+    out << header << std::string(body_bytes, '\0');
+    return path;
+  };
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  struct Case {
+    std::string name, header;
+    size_t body;
+    std::string expect;  // in the message
+    bool mesh;
+  };
+  const std::vector<Case> cases = {
+      {"huge_binary.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n" + xyz + "end_header\n", 36,
+       "4000000000 vertex", false},
+      // Open3D 0.16 reads the count as an int: 4e9 wraps negative, 2e9 is allocated (48 GB).
+      {"two_billion.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 2000000000\n" + xyz + "end_header\n", 36,
+       "2000000000 vertex", false},
+      {"huge_big_endian.ply", "ply\r\nformat binary_big_endian 1.0\r\nelement vertex 4000000000\r\n" + xyz + "end_header\r\n",
+       36, "4000000000 vertex", false},
+      {"huge_ascii.ply", "ply\nformat ascii 1.0\nelement vertex 4000000000\n" + xyz + "end_header\n0 0 0\n", 0,
+       "4000000000 vertex", false},
+      {"huge_faces.ply",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
+           "element face 4000000000\nproperty list uchar int vertex_indices\nend_header\n",
+       36 + 13, "4000000000 face", true},
+      {"count_overflow.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999999999999999\n" + xyz +
+                                 "end_header\n", 36, "element count", false},
+      {"no_end_header.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz, 36, "end_header", false},
+      {"bad_type.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty quad x\nend_header\n", 36,
+       "property type", false},
+  };
+  for (const Case& c : cases) {
+    const std::string path = write(c.name, c.header, c.body);
+    const Status s = c.mesh ? ReadMeshPly(path).status() : ReadCloudPly(path).status();
+    EXPECT_EQ(s.code(), StatusCode::kCorrupt) << c.name << ": " << s.ToString();
+    EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find(c.expect), std::string::npos) << c.name << ": " << s.message();
+    EXPECT_EQ(CheckPlyHeader(path).code(), StatusCode::kCorrupt) << c.name;
+  }
+  // Files whose counts fit read as before: binary, ascii (CRLF too), a mesh.
+  const std::string binary =
+      write("ok_binary.ply", "ply\nformat binary_little_endian 1.0\ncomment x\nelement vertex 3\n" + xyz + "end_header\n", 36);
+  EXPECT_TRUE(CheckPlyHeader(binary).ok()) << CheckPlyHeader(binary).ToString();
+  auto cloud = ReadCloudPly(binary);
+  ASSERT_TRUE(cloud.ok()) << cloud.status().ToString();
+  EXPECT_EQ(cloud->points_.size(), 3u);
+  const std::string ascii = write("ok_ascii.ply",
+                                  "ply\r\nformat ascii 1.0\r\nelement vertex 2\r\n" + xyz + "end_header\r\n1 2 3\r\n4 5 6\r\n", 0);
+  auto ascii_cloud = ReadCloudPly(ascii);
+  ASSERT_TRUE(ascii_cloud.ok()) << ascii_cloud.status().ToString();
+  EXPECT_EQ(ascii_cloud->points_.size(), 2u);
+  open3d::geometry::TriangleMesh triangle;
+  triangle.vertices_ = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  triangle.triangles_ = {{0, 1, 2}};
+  const std::string mesh_path = (dir / "ok_mesh.ply").string();
+  ASSERT_TRUE(WriteMeshPly(mesh_path, triangle).ok());
+  auto mesh = ReadMeshPly(mesh_path);
+  ASSERT_TRUE(mesh.ok()) << mesh.status().ToString();
+  EXPECT_EQ(mesh->triangles_.size(), 1u);
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -9,6 +9,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+#include <utility>
 #include <vector>
 
 #include <open3d/geometry/PointCloud.h>
@@ -102,10 +104,135 @@ Status CheckReadable(const std::string& path) {
   return Status::Ok();
 }
 
+// Bytes of a PLY scalar type, 0 for an unknown name.
+uint64_t PlyTypeBytes(const std::string& type) {
+  static const std::pair<const char*, uint64_t> kTypes[] = {
+      {"char", 1},  {"uchar", 1},  {"int8", 1},  {"uint8", 1},  {"short", 2},   {"ushort", 2},   {"int16", 2},
+      {"uint16", 2}, {"int", 4},   {"uint", 4},  {"int32", 4},  {"uint32", 4},  {"float", 4},    {"float32", 4},
+      {"double", 8}, {"float64", 8}};
+  for (const auto& [name, bytes] : kTypes)
+    if (type == name) return bytes;
+  return 0;
+}
+
+struct PlyElement {
+  std::string name;
+  uint64_t count = 0;
+  uint64_t min_row_bytes = 0;  // binary: fixed properties + one count per list
+  uint64_t values = 0;         // ascii: at least one value per property (a list's count)
+};
+
+Status BadHeader(const std::string& path, const std::string& what) {
+  return Status(StatusCode::kCorrupt, path + ": " + what + "; the file is damaged or not a PLY: rerun the step that "
+                                                           "wrote it");
+}
+
 }  // namespace
 
-StatusOr<open3d::geometry::PointCloud> ReadCloudPly(const std::string& path) {
+Status CheckPlyHeader(const std::string& path) {
   VS_RETURN_IF_ERROR(CheckReadable(path));
+  std::error_code ec;
+  const uint64_t file_size = fs::file_size(path, ec);
+  if (ec) return Status(StatusCode::kIoError, path + ": cannot read its size: " + ec.message());
+  std::ifstream file(path, std::ios::binary);
+  if (!file) return Status(StatusCode::kIoError, path + ": cannot open");
+  // The header is text up to "end_header"; no writer needs more than 1 MiB of it.
+  constexpr uint64_t kMaxHeaderBytes = 1 << 20;
+  std::string head(std::min(file_size, kMaxHeaderBytes), '\0');
+  file.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<size_t>(file.gcount()));
+  std::istringstream in(head);
+  std::string line;
+  std::string format;
+  std::vector<PlyElement> elements;
+  bool first = true, ended = false;
+  int line_number = 0;
+  uint64_t header_bytes = 0;
+  while (!ended && std::getline(in, line)) {
+    ++line_number;
+    // A line cut by the 1 MiB window (no newline) is not a whole header line.
+    if (in.eof() && head.size() == kMaxHeaderBytes) break;
+    header_bytes += line.size() + (in.eof() ? 0 : 1);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (first) {
+      if (keyword != "ply") return BadHeader(path, "does not start with \"ply\"");
+      first = false;
+      continue;
+    }
+    if (keyword == "format") {
+      words >> format;
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
+        return BadHeader(path, "unknown PLY format '" + format + "'");
+    } else if (keyword == "element") {
+      PlyElement element;
+      std::string count;
+      words >> element.name >> count;
+      if (element.name.empty() || count.empty() || count.size() > 19 ||
+          count.find_first_not_of("0123456789") != std::string::npos)
+        return BadHeader(path, "bad element count in header line " + std::to_string(line_number));
+      element.count = std::stoull(count);
+      elements.push_back(element);
+    } else if (keyword == "property") {
+      if (elements.empty())
+        return BadHeader(path, "header line " + std::to_string(line_number) + " has a property before any element");
+      std::string type;
+      words >> type;
+      if (type == "list") {
+        std::string count_type, item_type;
+        words >> count_type >> item_type;
+        if (PlyTypeBytes(count_type) == 0 || PlyTypeBytes(item_type) == 0)
+          return BadHeader(path, "unknown property type in header line " + std::to_string(line_number));
+        elements.back().min_row_bytes += PlyTypeBytes(count_type);
+      } else {
+        if (PlyTypeBytes(type) == 0)
+          return BadHeader(path, "unknown property type in header line " + std::to_string(line_number));
+        elements.back().min_row_bytes += PlyTypeBytes(type);
+      }
+      elements.back().values += 1;
+    } else if (keyword == "end_header") {
+      ended = true;
+    } else if (keyword != "comment" && keyword != "obj_info" && !keyword.empty()) {
+      std::string shown = line.substr(0, 40);
+      for (char& c : shown)
+        if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '?';
+      return BadHeader(path, "header line " + std::to_string(line_number) + " ('" + shown +
+                                 "') is not a PLY header line, and no end_header came before it");
+    }
+  }
+  if (first) return BadHeader(path, "is empty");
+  if (!ended)
+    return BadHeader(path, std::string("the header has no end_header") +
+                               (head.size() == kMaxHeaderBytes ? " in its first 1 MiB" : ""));
+  if (format.empty()) return BadHeader(path, "the header has no format line");
+  const uint64_t body = file_size > header_bytes ? file_size - header_bytes : 0;
+  const bool ascii = format == "ascii";
+  // What the body must hold at least: binary rows their fixed bytes, ascii
+  // rows one character and one separator per value (the last may end the file).
+  const uint64_t available = body + (ascii ? 1 : 0);
+  uint64_t needed = 0;  // by the elements before, <= available
+  for (const PlyElement& e : elements) {
+    const uint64_t row = ascii ? 2 * e.values : e.min_row_bytes;
+    // A row without properties takes no bytes, but nobody writes billions of them.
+    const bool too_many = row == 0 ? e.count > (uint64_t{1} << 31) : e.count > (available - needed) / row;
+    if (too_many)
+      return Status(StatusCode::kCorrupt,
+                    path + ": the header declares " + std::to_string(e.count) + " " + e.name + " elements (" +
+                        (row == 0 ? std::string("rows without properties")
+                                  : "at least " + std::to_string(row) + " bytes each") +
+                        ") but the file holds only " + std::to_string(body) + " bytes after its " +
+                        std::to_string(header_bytes) + "-byte header" + (needed ? " and the elements before" : "") +
+                        "; the file is truncated or damaged: rerun the step that wrote it");
+    needed += e.count * row;
+  }
+  return Status::Ok();
+}
+
+StatusOr<open3d::geometry::PointCloud> ReadCloudPly(const std::string& path) {
+  // Open3D allocates what the header declares: check it against the file first.
+  VS_RETURN_IF_ERROR(CheckPlyHeader(path));
   open3d::geometry::PointCloud cloud;
   open3d::io::ReadPointCloudOption option;
   option.format = "ply";
@@ -129,7 +256,7 @@ Status WriteCloudPly(const std::string& path, const open3d::geometry::PointCloud
 }
 
 StatusOr<open3d::geometry::TriangleMesh> ReadMeshPly(const std::string& path) {
-  VS_RETURN_IF_ERROR(CheckReadable(path));
+  VS_RETURN_IF_ERROR(CheckPlyHeader(path));
   open3d::geometry::TriangleMesh mesh;
   open3d::io::ReadTriangleMeshOptions option;
   if (!open3d::io::ReadTriangleMesh(path, mesh, option)) {

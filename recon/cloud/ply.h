@@ -17,8 +17,18 @@ class TriangleMesh;
 
 namespace viewsphere {
 
-// kNotFound naming the file when it does not exist, kCorrupt when Open3D
-// cannot parse it. An empty cloud is returned as such (callers decide).
+// Parses the text header (up to end_header) without Open3D and checks that
+// the file can hold what it declares: element count x the bytes of a row
+// (fixed properties, one count per list) against the bytes after the header
+// (binary), one character and one separator per value (ascii). kCorrupt
+// naming the file (a header claiming billions of vertices, no end_header, an
+// unknown type), kNotFound when it does not exist. The readers below call it
+// before handing the file to Open3D, which allocates what the header says.
+Status CheckPlyHeader(const std::string& path);
+
+// kNotFound naming the file when it does not exist, kCorrupt when its header
+// fails CheckPlyHeader or Open3D cannot parse it. An empty cloud is returned
+// as such (callers decide).
 StatusOr<open3d::geometry::PointCloud> ReadCloudPly(const std::string& path);
 Status WriteCloudPly(const std::string& path, const open3d::geometry::PointCloud& cloud);
 

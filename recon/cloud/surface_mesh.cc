@@ -371,7 +371,8 @@ StatusOr<MeshSessionReport> MeshSession(const std::string& session_dir, const Me
   std::optional<SessionModel> session_model;
   std::optional<ObjectVolume> volume;
   if (fs::exists(session / "model", ec)) {
-    StatusOr<SessionModel> loaded = LoadSessionModel(session_dir, 1);
+    // Cameras are checked below (CheckSfmCamera) when colours are taken from them.
+    StatusOr<SessionModel> loaded = LoadSessionModel(session_dir, SessionModelNeeds{1, false, "mesh"});
     if (loaded.ok()) {
       session_model = std::move(*loaded);
       volume = session_model->volume;

@@ -13,17 +13,13 @@
 #include <open3d/geometry/TriangleMesh.h>
 #include <open3d/t/geometry/RaycastingScene.h>
 
+#include "capture/stats.h"
 #include "fixtures/synthetic_world.h"
 
 namespace viewsphere {
 namespace {
 using open3d::geometry::PointCloud;
 using open3d::geometry::TriangleMesh;
-
-double Quantile(std::vector<double> values, double q) {
-  std::sort(values.begin(), values.end());
-  return values[static_cast<size_t>(q * (values.size() - 1))];
-}
 
 std::vector<Eigen::Vector3d> RingCameras(double radius, int count) {
   std::vector<Eigen::Vector3d> centers;

@@ -5,6 +5,8 @@
 
 #include <open3d/geometry/PointCloud.h>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace {
 
@@ -169,8 +171,7 @@ CloudAccuracy EvaluatePointCloud(const std::vector<Eigen::Vector3d>& cloud,
   out.completeness = fraction(to_cloud);
   const double sum = out.accuracy + out.completeness;
   out.fscore = sum > 0.0 ? 2.0 * out.accuracy * out.completeness / sum : 0.0;
-  std::nth_element(to_ref.begin(), to_ref.begin() + to_ref.size() / 2, to_ref.end());
-  out.median_error = to_ref[to_ref.size() / 2];
+  out.median_error = Median(std::move(to_ref));
   return out;
 }
 

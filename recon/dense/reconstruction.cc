@@ -320,7 +320,11 @@ StatusOr<DenseSummary> RunDenseReconstruction(const std::string& session_dir, co
   auto say = [&progress](const std::string& line) {
     if (progress) progress(line);
   };
-  StatusOr<SessionModel> loaded = LoadSessionModel(session_dir, 2);
+  // The cameras are checked once the backend is known: COLMAP's takes any model.
+  SessionModelNeeds needs;
+  needs.min_images = 2;
+  needs.supported_cameras = false;
+  StatusOr<SessionModel> loaded = LoadSessionModel(session_dir, needs);
   if (!loaded.ok()) return loaded.status();
   const SessionModel& session = *loaded;
   // Views index cameras and points by id below: a broken model must fail here.
@@ -329,6 +333,9 @@ StatusOr<DenseSummary> RunDenseReconstruction(const std::string& session_dir, co
 
   if (options.backend != DenseBackend::kCpu) {
     const bool cuda = ColmapHasCuda(options.colmap);
+    if (ColmapCancelRequested())
+      return Status(StatusCode::kCancelled,
+                    "dense: stopped (SIGINT/SIGTERM) while probing colmap; nothing was written");
     if (cuda) {
       say("dense: colmap has CUDA: running image_undistorter, patch_match_stereo, stereo_fusion");
       return RunColmapCuda(session, options, progress);
@@ -337,6 +344,9 @@ StatusOr<DenseSummary> RunDenseReconstruction(const std::string& session_dir, co
       return Status(StatusCode::kUnavailable,
                     "dense: the colmap on PATH has no CUDA (patch_match_stereo needs it); use --backend cpu or auto");
   }
+
+  // PrepareDenseView undistorts with CameraIntrinsics: only its models.
+  VS_RETURN_IF_ERROR(CheckSessionCameras(session, "dense (CPU backend)"));
 
   DenseSummary summary;
   summary.backend = "cpu";

@@ -82,8 +82,11 @@ StatusOr<DenseView> PrepareDenseView(const SessionModel& session, image_id_t ima
 
 // Runs the dense step on a session (see the file comment). Progress: one line
 // per view and per phase. Outcomes: LoadSessionModel's (no model, < 2 images,
-// missing image), kFailedPrecondition when no view has neighbours or nothing
-// is fused, kUnavailable for kColmap without CUDA, kIoError writing.
+// missing image, image names leading outside the session), kUnsupported for
+// a camera model the CPU backend cannot undistort (CheckSessionCameras),
+// kFailedPrecondition when no view has neighbours or nothing is fused,
+// kUnavailable for kColmap without CUDA, kCancelled when colmap was stopped
+// by SIGINT/SIGTERM, kIoError writing.
 StatusOr<DenseSummary> RunDenseReconstruction(const std::string& session_dir, const DenseOptions& options,
                                               const std::function<void(const std::string&)>& progress = {});
 

@@ -1,11 +1,11 @@
 // The dense step on whole sessions: `viewsphere dense` end to end, the real
 // `colmap stereo_fusion` reading our workspace, the COLMAP CUDA path with a
 // fake colmap, and bad inputs (clear messages, non-zero exit codes).
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 
 #include <gtest/gtest.h>
 #include <open3d/geometry/PointCloud.h>
@@ -14,6 +14,8 @@
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud/ply.h"
 #include "recon/dense/reconstruction.h"
+#include "tests/e2e_util.h"
+#include "recon/sfm/colmap_database.h"
 
 namespace viewsphere {
 namespace {
@@ -26,21 +28,15 @@ std::string TempDir(const std::string& name) {
   return dir.string();
 }
 
-struct CommandResult {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr
-};
+using viewsphere_test::FilesBelow;
+using viewsphere_test::RunResult;
+using viewsphere_test::WithTimeout;
 
-CommandResult RunCommand(const std::string& command) {
-  CommandResult result;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  if (!pipe) return result;
-  char buffer[4096];
-  while (size_t n = std::fread(buffer, 1, sizeof(buffer), pipe)) result.output.append(buffer, n);
-  const int status = ::pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
+// `viewsphere dense` and `colmap stereo_fusion` on the 10 small views (a
+// minute at most here; generous for slow machines), stdout and stderr in `out`.
+const viewsphere_test::RunOptions kDenseRun = WithTimeout(110).MergeOutput();
+// The bad inputs fail before any work.
+const viewsphere_test::RunOptions kRefusalRun = WithTimeout(60).MergeOutput();
 
 // A rendered session with masks (10 views 320x240), made once per process.
 const std::string& RenderedSession(SyntheticSessionTruth* truth_out = nullptr) {
@@ -48,36 +44,31 @@ const std::string& RenderedSession(SyntheticSessionTruth* truth_out = nullptr) {
   static SyntheticSessionTruth truth;
   if (dir.empty()) {
     dir = TempDir("rendered") + "/session";
-    const SyntheticWorld world{SyntheticSceneOptions()};
-    auto renderer = Renderer::Create();
-    EXPECT_TRUE(renderer.ok()) << renderer.status().ToString();
-    SyntheticSessionOptions so;
-    so.width = 320;
-    so.height = 240;
-    so.focal_px = 300.0;
-    so.ring_views = 6;
-    so.upper_views = 4;
-    so.sparse_samples = 1500;
+    SyntheticSessionOptions so = SmallSessionOptions(320, 240, 300.0, 6, 4, 1500);
     so.write_masks = true;
-    so.render.msaa_samples = 1;
-    auto made = MakeSyntheticSession(dir, world, renderer->get(), so);
+    auto made = MakeDefaultSyntheticSession(dir, so);
     EXPECT_TRUE(made.ok()) << made.status().ToString();
-    if (made.ok()) truth = *made;
+    if (made.ok()) truth = made->truth;
   }
   if (truth_out) *truth_out = truth;
   return dir;
 }
 
-// A session with two tiny images and a two-view model (no rendering).
-std::string TinySession(const std::string& name, int num_images, bool write_images) {
+// A session with two tiny images and a two-view model (no rendering); the
+// camera model may be any of COLMAP's (pinhole part 60, 60, 32, 24, the rest
+// zero), and the model names of the images may be replaced.
+std::string TinySession(const std::string& name, int num_images, bool write_images,
+                        const std::string& camera_model = "PINHOLE",
+                        const std::map<int, std::string>& model_names = {}) {
   const std::string dir = TempDir(name);
   fs::create_directories(dir + "/images");
   SparseModel model;
   CameraIntrinsics k;
-  k.model = "PINHOLE";
+  k.model = camera_model;
   k.width = 64;
   k.height = 48;
   k.params = {60, 60, 32, 24};
+  k.params.resize(ColmapCameraModelNumParams(ColmapCameraModelId(camera_model)), 0.0);
   model.cameras[1] = ModelCamera{1, k};
   for (int i = 0; i < num_images; ++i) {
     ModelImage image;
@@ -87,6 +78,7 @@ std::string TinySession(const std::string& name, int num_images, bool write_imag
     image.cam_from_world = LookAt(Eigen::Vector3d(0.3 * i, 0.0, -2.0), Eigen::Vector3d::Zero(), -Eigen::Vector3d::UnitY());
     model.images[image.image_id] = image;
     if (write_images) cv::imwrite(dir + "/images/" + image.name, cv::Mat(48, 64, CV_8UC3, cv::Scalar(20, 90, 200)));
+    if (auto it = model_names.find(i); it != model_names.end()) model.images[image.image_id].name = it->second;
   }
   EXPECT_TRUE(WriteSparseModel(model, dir + "/model", ModelFormat::kBinary).ok());
   ObjectVolume volume;
@@ -99,10 +91,10 @@ std::string TinySession(const std::string& name, int num_images, bool write_imag
 TEST(DenseCommandTest, WritesFusedPlyAndColmapStereoFusionReadsTheWorkspace) {
   SyntheticSessionTruth truth;
   const std::string session = RenderedSession(&truth);
-  const CommandResult run = RunCommand(std::string(VIEWSPHERE_EXE) + " dense " + session + " --threads 2");
-  ASSERT_EQ(run.exit_code, 0) << run.output;
-  EXPECT_NE(run.output.find("dense: view 10/10"), std::string::npos) << run.output;
-  EXPECT_NE(run.output.find("fused.ply"), std::string::npos);
+  const RunResult run = viewsphere_test::RunViewsphere({"dense", session, "--threads", "2"}, kDenseRun);
+  ASSERT_EQ(run.exit_code, 0) << run.out;
+  EXPECT_NE(run.out.find("dense: view 10/10"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("fused.ply"), std::string::npos);
   auto ours = ReadCloudPly(session + "/dense/fused.ply");
   ASSERT_TRUE(ours.ok()) << ours.status().ToString();
   EXPECT_GT(ours->points_.size(), 5000u);
@@ -111,13 +103,13 @@ TEST(DenseCommandTest, WritesFusedPlyAndColmapStereoFusionReadsTheWorkspace) {
   // points when it cannot use them, so count). min_num_pixels 3 = our rule of
   // three agreeing views (its default 5 gave 1753 points against our 9192).
   const std::string colmap_ply = session + "/dense/colmap_fused.ply";
-  const CommandResult fusion = RunCommand("colmap stereo_fusion --workspace_path " + session +
-                                          "/dense --workspace_format COLMAP --input_type geometric "
-                                          "--StereoFusion.min_num_pixels 3 --output_path " +
-                                          colmap_ply);
-  ASSERT_EQ(fusion.exit_code, 0) << fusion.output;
+  const RunResult fusion = viewsphere_test::RunProcess(
+      {"colmap", "stereo_fusion", "--workspace_path", session + "/dense", "--workspace_format", "COLMAP",
+       "--input_type", "geometric", "--StereoFusion.min_num_pixels", "3", "--output_path", colmap_ply},
+      kDenseRun);
+  ASSERT_EQ(fusion.exit_code, 0) << fusion.out;
   auto theirs = ReadCloudPly(colmap_ply);
-  ASSERT_TRUE(theirs.ok()) << theirs.status().ToString() << "\n" << fusion.output;
+  ASSERT_TRUE(theirs.ok()) << theirs.status().ToString() << "\n" << fusion.out;
   std::printf("colmap stereo_fusion: %zu points from our maps (ours: %zu)\n", theirs->points_.size(), ours->points_.size());
   EXPECT_GT(theirs->points_.size(), ours->points_.size() / 4);
   // Its points lie on the object: within 1 % of the object size of the true surface.
@@ -132,34 +124,33 @@ TEST(DenseCommandTest, WritesFusedPlyAndColmapStereoFusionReadsTheWorkspace) {
 }
 
 TEST(DenseCommandTest, BadInputsGiveClearMessagesAndNonZeroExit) {
-  const std::string exe = VIEWSPHERE_EXE;
   const std::string empty = TempDir("empty");
-  CommandResult r = RunCommand(exe + " dense " + empty);
+  RunResult r = viewsphere_test::RunViewsphere({"dense", empty}, kRefusalRun);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("no model"), std::string::npos) << r.output;
+  EXPECT_NE(r.out.find("no model"), std::string::npos) << r.out;
 
   const std::string one = TinySession("one_image", 1, true);
-  r = RunCommand(exe + " dense " + one);
+  r = viewsphere_test::RunViewsphere({"dense", one}, kRefusalRun);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("at least 2"), std::string::npos) << r.output;
+  EXPECT_NE(r.out.find("at least 2"), std::string::npos) << r.out;
 
   const std::string missing = TinySession("missing_image", 2, false);
-  r = RunCommand(exe + " dense " + missing);
+  r = viewsphere_test::RunViewsphere({"dense", missing}, kRefusalRun);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("img0.png"), std::string::npos) << r.output;
+  EXPECT_NE(r.out.find("img0.png"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(missing + "/dense/fused.ply"));
 
-  r = RunCommand(exe + " dense " + one + " --max-image-size 10");
+  r = viewsphere_test::RunViewsphere({"dense", one, "--max-image-size", "10"}, kRefusalRun);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("max-image-size"), std::string::npos) << r.output;
+  EXPECT_NE(r.out.find("max-image-size"), std::string::npos) << r.out;
 
   // Uniform images: no texture, nothing can be fused; an earlier fused.ply survives.
   const std::string flat = TinySession("flat", 2, true);
   fs::create_directories(flat + "/dense");
   std::ofstream(flat + "/dense/fused.ply") << "earlier";
-  r = RunCommand(exe + " dense " + flat + " --backend cpu");
+  r = viewsphere_test::RunViewsphere({"dense", flat, "--backend", "cpu"}, kRefusalRun);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("no view has consistent depth"), std::string::npos) << r.output;
+  EXPECT_NE(r.out.find("no view has consistent depth"), std::string::npos) << r.out;
   std::ifstream earlier(flat + "/dense/fused.ply");
   std::string content;
   earlier >> content;
@@ -221,6 +212,75 @@ TEST(DenseColmapBackendTest, RealColmapWithoutCudaIsReportedForBackendColmap) {
   auto summary = RunDenseReconstruction(session, options);
   EXPECT_EQ(summary.status().code(), StatusCode::kUnavailable);
   EXPECT_NE(summary.status().message().find("CUDA"), std::string::npos);
+  fs::remove_all(session);
+}
+
+// Model image names that lead outside the session are refused before any
+// backend writes dense/images/NAME or links dense/input_images/NAME.
+TEST(DenseBadInputTest, ImageNamesOutsideTheSessionAreRefused) {
+  const fs::path root = TempDir("escape");
+  const fs::path victim = root / "victim.png";
+  cv::imwrite(victim.string(), cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
+  const std::string root_name = root.filename().string();
+  int k = 0;
+  // SESSION = ROOT/sN; the ".." name resolves (through SESSION/images) to the
+  // victim and, under SESSION/dense/input_images, to ROOT/ROOT/victim.png.
+  for (const std::string& name : {victim.string(), "../../../" + root_name + "/victim.png"}) {
+    const std::string made = TinySession("escape_s" + std::to_string(k), 2, true, "PINHOLE", {{1, name}});
+    const std::string session = (root / ("s" + std::to_string(k++))).string();
+    fs::rename(made, session);
+    const std::string fake_colmap = FakeCudaColmap(session, 3);
+    const std::set<std::string> before = FilesBelow(root);
+    for (const bool cuda : {true, false}) {
+      DenseOptions options;
+      options.threads = 1;
+      if (cuda) options.colmap.binary = fake_colmap;
+      else options.backend = DenseBackend::kCpu;
+      const Status s = RunDenseReconstruction(session, options).status();
+      EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.ToString();
+      EXPECT_NE(s.message().find(session + "/model/images.bin"), std::string::npos) << s.message();
+      EXPECT_NE(s.message().find("image 2 '" + name + "'"), std::string::npos) << s.message();
+      EXPECT_FALSE(fs::exists(root / root_name)) << "dense wrote outside the session";
+      EXPECT_EQ(FilesBelow(root), before) << s.message();
+    }
+    const RunResult run = viewsphere_test::RunViewsphere({"dense", session, "--backend", "cpu"}, kRefusalRun);
+    EXPECT_EQ(run.exit_code, 4) << run.out;  // kCorrupt
+    EXPECT_NE(run.out.find("image 2 '" + name + "'"), std::string::npos) << run.out;
+    EXPECT_TRUE(fs::is_regular_file(victim));
+  }
+  fs::remove_all(root);
+}
+
+// Camera models the CPU backend cannot undistort are refused up front (never
+// a failed check); COLMAP's CUDA backend takes any model.
+TEST(DenseBadInputTest, UnsupportedCameraModelsAreRefusedNotAborted) {
+  for (const std::string model : {"FULL_OPENCV", "FOV", "THIN_PRISM_FISHEYE", "OPENCV_FISHEYE"}) {
+    const std::string session = TinySession("camera_" + model, 2, true, model);
+    const RunResult run = viewsphere_test::RunViewsphere({"dense", session, "--backend", "cpu"}, kRefusalRun);
+    EXPECT_EQ(run.exit_code, 1) << run.out;  // kUnsupported; -1 is a crash
+    EXPECT_NE(run.out.find(session + "/model/cameras.bin: camera 1 uses model " + model), std::string::npos)
+        << run.out;
+    EXPECT_NE(run.out.find("dense (CPU backend) supports SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL and OPENCV"),
+              std::string::npos)
+        << run.out;
+    EXPECT_NE(run.out.find("colmap image_undistorter"), std::string::npos) << run.out;
+    EXPECT_FALSE(fs::exists(session + "/dense/fused.ply"));
+
+    DenseOptions options;
+    options.colmap.binary = FakeCudaColmap(session, 3);
+    auto summary = RunDenseReconstruction(session, options);
+    EXPECT_TRUE(summary.ok()) << model << ": " << summary.status().ToString();
+    fs::remove_all(session);
+  }
+  // Parameters that fail the intrinsics' own check (focal <= 0) are named too.
+  const std::string session = TinySession("camera_bad_focal", 2, true, "PINHOLE");
+  SparseModel model = *ReadSparseModel(session + "/model");
+  model.cameras.at(1).intrinsics.params[0] = -5.0;
+  ASSERT_TRUE(WriteSparseModel(model, session + "/model", ModelFormat::kBinary).ok());
+  const RunResult run = viewsphere_test::RunViewsphere({"dense", session, "--backend", "cpu"}, kRefusalRun);
+  EXPECT_EQ(run.exit_code, 4) << run.out;  // kCorrupt
+  EXPECT_NE(run.out.find("camera 1"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("focal length must be positive"), std::string::npos) << run.out;
   fs::remove_all(session);
 }
 

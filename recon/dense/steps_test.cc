@@ -192,19 +192,12 @@ TEST(PrepareDenseViewTest, UndistortsToPinholeAndTakesTheDepthRangeFromTheBox) {
 // session is rendered and reconstructed once per process.
 TEST(DenseSyntheticTest, DepthMatchesRendererAndCloudMatchesSurface) {
   const std::string dir = TempDir("synthetic") + "/session";
-  const SyntheticWorld world{SyntheticSceneOptions()};
-  auto renderer = Renderer::Create();
-  ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-  SyntheticSessionOptions so;
-  so.width = 320;
-  so.height = 240;
-  so.focal_px = 300.0;
-  so.ring_views = 10;  // 36 degrees apart: sparse, as a quick capture is
-  so.upper_views = 6;
-  so.sparse_samples = 1500;
-  so.render.msaa_samples = 1;
-  auto truth = MakeSyntheticSession(dir, world, renderer->get(), so);
-  ASSERT_TRUE(truth.ok()) << truth.status().ToString();
+  // 10 + 6 views, the ring's 36 degrees apart: sparse, as a quick capture is.
+  SyntheticSessionOptions so = SmallSessionOptions(320, 240, 300.0, 10, 6, 1500);
+  auto session = MakeDefaultSyntheticSession(dir, so);
+  ASSERT_TRUE(session.ok()) << session.status().ToString();
+  const SyntheticWorld& world = *session->world;
+  const SyntheticSessionTruth* truth = &session->truth;
 
   DenseOptions options;
   options.backend = DenseBackend::kCpu;
@@ -226,7 +219,7 @@ TEST(DenseSyntheticTest, DepthMatchesRendererAndCloudMatchesSurface) {
   const double tolerance_m = 0.01 * object_size_m;
   long object_pixels = 0, estimated = 0, within = 0, within_half = 0, off_object = 0;
   for (size_t v = 0; v < truth->image_names.size(); ++v) {
-    auto gt = (*renderer)->Render(world, truth->intrinsics, truth->cam_from_world[v], so.render);
+    auto gt = session->renderer->Render(world, truth->intrinsics, truth->cam_from_world[v], so.render);
     ASSERT_TRUE(gt.ok());
     const std::string name = truth->image_names[v];
     auto depth = ReadColmapArray(dir + "/dense/stereo/depth_maps/" + name + ".geometric.bin");

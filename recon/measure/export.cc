@@ -1,8 +1,12 @@
 #include "recon/measure/export.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 #include <open3d/geometry/PointCloud.h>
@@ -10,6 +14,7 @@
 #include <open3d/io/PointCloudIO.h>
 #include <open3d/io/TriangleMeshIO.h>
 
+#include "recon/cloud/ply.h"
 #include "recon/measure/measure.h"
 #include "recon/sfm/session_model.h"
 
@@ -47,11 +52,12 @@ StatusOr<open3d::geometry::PointCloud> BestCloud(const SessionModel& session, st
   for (const char* rel : {"dense/cleaned.ply", "dense/fused.ply"}) {
     const fs::path path = fs::path(session.session_dir) / rel;
     if (!fs::is_regular_file(path, ec)) continue;
-    if (!open3d::io::ReadPointCloud(path.string(), cloud) || cloud.points_.empty())
-      return Status(StatusCode::kCorrupt, path.string() + ": unreadable or empty point cloud; run the step that "
-                                                          "wrote it again");
+    StatusOr<open3d::geometry::PointCloud> read = ReadCloudPly(path.string());
+    if (!read.ok()) return read.status();
+    if (read->points_.empty())
+      return Status(StatusCode::kCorrupt, path.string() + ": empty point cloud; run the step that wrote it again");
     *source = rel;
-    return cloud;
+    return read;
   }
   for (const auto& [id, point] : session.model.points3D) {
     cloud.points_.push_back(point.xyz);
@@ -64,13 +70,14 @@ StatusOr<open3d::geometry::PointCloud> BestCloud(const SessionModel& session, st
 StatusOr<open3d::geometry::TriangleMesh> SessionMesh(const std::string& session_dir, bool required) {
   const fs::path path = fs::path(session_dir) / "mesh" / "mesh.ply";
   std::error_code ec;
-  open3d::geometry::TriangleMesh mesh;
   if (!fs::is_regular_file(path, ec)) {
-    if (!required) return mesh;
+    if (!required) return open3d::geometry::TriangleMesh();
     return Status(StatusCode::kNotFound, path.string() + ": no mesh; run `viewsphere mesh " + session_dir + "` first");
   }
-  if (!open3d::io::ReadTriangleMesh(path.string(), mesh) || mesh.triangles_.empty())
-    return Status(StatusCode::kCorrupt, path.string() + ": unreadable or has no triangles; run `viewsphere mesh` again");
+  StatusOr<open3d::geometry::TriangleMesh> mesh = ReadMeshPly(path.string());
+  if (!mesh.ok()) return mesh.status();
+  if (mesh->triangles_.empty())
+    return Status(StatusCode::kCorrupt, path.string() + ": has no triangles; run `viewsphere mesh` again");
   return mesh;
 }
 
@@ -99,6 +106,187 @@ Status WriteMesh(const fs::path& path, const open3d::geometry::TriangleMesh& mes
                                      /*write_vertex_colors=*/mesh.HasVertexColors(), /*write_triangle_uvs=*/false))
     return Status(StatusCode::kIoError, path.string() + ": cannot write the mesh");
   return Status::Ok();
+}
+
+Status WriteBytesAtomic(const fs::path& path, const std::string& bytes) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out.flush()) {
+      out.close();
+      std::error_code ignored;
+      fs::remove(tmp, ignored);
+      return Status(StatusCode::kIoError, tmp.string() + ": cannot write (disk full or read-only?)");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return Status(StatusCode::kIoError, path.string() + ": cannot replace: " + ec.message());
+  return Status::Ok();
+}
+
+template <typename T>
+void AppendLe(std::string* out, T value) {
+  char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));  // x86 and ARM Linux are little-endian, as glTF is
+  out->append(bytes, sizeof(T));
+}
+
+std::string Base64(const std::string& bytes) {
+  static const char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const uint32_t v = (uint8_t(bytes[i]) << 16) | (uint8_t(bytes[i + 1]) << 8) | uint8_t(bytes[i + 2]);
+    for (int shift : {18, 12, 6, 0}) out += kAlphabet[(v >> shift) & 63];
+  }
+  if (i < bytes.size()) {
+    const bool two = i + 1 < bytes.size();
+    const uint32_t v = (uint8_t(bytes[i]) << 16) | (two ? uint8_t(bytes[i + 1]) << 8 : 0);
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += two ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+// A mesh as glTF 2.0: the JSON document and its one binary buffer (uint32
+// indices, float32 positions, unit normals and colours in [0, 1]). The
+// accessors' min/max are those of the data they describe, as the Khronos
+// validator checks (Open3D 0.16's writer declared the index max of another
+// array, and put a data: URI into the GLB's buffer 0).
+struct GltfAsset {
+  nlohmann::json json;
+  std::string bin;
+};
+
+StatusOr<GltfAsset> EncodeGltf(const open3d::geometry::TriangleMesh& mesh, const std::string& what) {
+  const size_t n = mesh.vertices_.size();
+  if (n == 0 || mesh.triangles_.empty())
+    return Status(StatusCode::kFailedPrecondition, what + ": the mesh has no triangles to export");
+  if (n > std::numeric_limits<uint32_t>::max())
+    return Status(StatusCode::kFailedPrecondition, what + ": more vertices than glTF's 32-bit indices address");
+  GltfAsset asset;
+  nlohmann::json views = nlohmann::json::array(), accessors = nlohmann::json::array();
+  // One buffer view and one accessor per array; every element is 4 bytes, so every offset stays aligned.
+  auto add = [&](int target, int component_type, size_t count, const char* type, nlohmann::json min,
+                 nlohmann::json max, size_t begin) {
+    views.push_back(
+        {{"buffer", 0}, {"byteOffset", begin}, {"byteLength", asset.bin.size() - begin}, {"target", target}});
+    nlohmann::json accessor = {{"bufferView", views.size() - 1}, {"componentType", component_type}, {"count", count},
+                               {"type", type}};
+    if (!min.is_null()) accessor["min"] = min;
+    if (!max.is_null()) accessor["max"] = max;
+    accessors.push_back(accessor);
+    return static_cast<int>(accessors.size() - 1);
+  };
+  constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963, kUnsignedInt = 5125, kFloat = 5126;
+
+  size_t begin = asset.bin.size();
+  uint32_t min_index = std::numeric_limits<uint32_t>::max(), max_index = 0;
+  for (const Eigen::Vector3i& t : mesh.triangles_)
+    for (int k = 0; k < 3; ++k) {
+      if (t[k] < 0 || static_cast<size_t>(t[k]) >= n)
+        return Status(StatusCode::kCorrupt, what + ": a triangle refers to vertex " + std::to_string(t[k]) + " of " +
+                                                std::to_string(n) + "; run `viewsphere mesh` again");
+      const uint32_t index = static_cast<uint32_t>(t[k]);
+      min_index = std::min(min_index, index);
+      max_index = std::max(max_index, index);
+      AppendLe(&asset.bin, index);
+    }
+  const int indices = add(kElementArrayBuffer, kUnsignedInt, 3 * mesh.triangles_.size(), "SCALAR", {min_index},
+                          {max_index}, begin);
+
+  // Min/max of the float32 values actually stored.
+  auto vec3 = [&](const std::vector<Eigen::Vector3d>& values, bool with_bounds, const auto& convert) {
+    const size_t start = asset.bin.size();
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::infinity()), hi = -lo;
+    for (const Eigen::Vector3d& v : values) {
+      const Eigen::Vector3f f = convert(v);
+      lo = lo.cwiseMin(f);
+      hi = hi.cwiseMax(f);
+      for (int k = 0; k < 3; ++k) AppendLe(&asset.bin, f[k]);
+    }
+    nlohmann::json min, max;
+    if (with_bounds) {
+      min = {lo.x(), lo.y(), lo.z()};
+      max = {hi.x(), hi.y(), hi.z()};
+    }
+    return add(kArrayBuffer, kFloat, values.size(), "VEC3", min, max, start);
+  };
+  for (const Eigen::Vector3d& p : mesh.vertices_)
+    if (!p.allFinite())
+      return Status(StatusCode::kCorrupt, what + ": a vertex is not finite; run `viewsphere mesh` again");
+  nlohmann::json attributes;
+  attributes["POSITION"] =
+      vec3(mesh.vertices_, true, [](const Eigen::Vector3d& v) { return Eigen::Vector3f(v.cast<float>()); });
+  if (mesh.HasVertexNormals())
+    attributes["NORMAL"] = vec3(mesh.vertex_normals_, false, [](const Eigen::Vector3d& v) {
+      // glTF normals are unit vectors; a degenerate one becomes +z.
+      const Eigen::Vector3f f = v.cast<float>();
+      const float length = f.norm();
+      return std::isfinite(length) && length > 1e-12f ? Eigen::Vector3f(f / length) : Eigen::Vector3f::UnitZ();
+    });
+  if (mesh.HasVertexColors())
+    attributes["COLOR_0"] = vec3(mesh.vertex_colors_, false, [](const Eigen::Vector3d& v) {
+      Eigen::Vector3f f = v.cast<float>();
+      for (int k = 0; k < 3; ++k) f[k] = std::isfinite(f[k]) ? std::clamp(f[k], 0.0f, 1.0f) : 0.0f;
+      return f;
+    });
+
+  asset.json = {
+      {"asset", {{"version", "2.0"}, {"generator", "viewsphere export"}}},
+      {"scene", 0},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"nodes", {{{"mesh", 0}, {"name", "mesh"}}}},
+      {"meshes", {{{"name", "mesh"}, {"primitives", {{{"attributes", attributes}, {"indices", indices},
+                                                      {"material", 0}, {"mode", 4}}}}}}},
+      // Vertex colours carry the look: not metallic, fully rough, both sides visible.
+      {"materials", {{{"name", "vertex colours"},
+                      {"pbrMetallicRoughness", {{"metallicFactor", 0.0}, {"roughnessFactor", 1.0}}},
+                      {"doubleSided", true}}}},
+      {"bufferViews", views},
+      {"accessors", accessors},
+      {"buffers", {{{"byteLength", asset.bin.size()}}}},
+  };
+  return asset;
+}
+
+// mesh.gltf: the buffer embedded as a data: URI (one self-contained file).
+Status WriteGltf(const fs::path& path, const open3d::geometry::TriangleMesh& mesh) {
+  StatusOr<GltfAsset> asset = EncodeGltf(mesh, path.string());
+  if (!asset.ok()) return asset.status();
+  asset->json["buffers"][0]["uri"] = "data:application/octet-stream;base64," + Base64(asset->bin);
+  return WriteBytesAtomic(path, asset->json.dump() + "\n");
+}
+
+// mesh.glb: header, JSON chunk (space-padded), BIN chunk (zero-padded); buffer 0 is the BIN chunk (no uri).
+Status WriteGlb(const fs::path& path, const open3d::geometry::TriangleMesh& mesh) {
+  StatusOr<GltfAsset> asset = EncodeGltf(mesh, path.string());
+  if (!asset.ok()) return asset.status();
+  std::string json = asset->json.dump();
+  json.append((4 - json.size() % 4) % 4, ' ');
+  std::string& bin = asset->bin;
+  bin.append((4 - bin.size() % 4) % 4, '\0');
+  const uint64_t total = 12 + 8 + json.size() + 8 + bin.size();
+  if (total > std::numeric_limits<uint32_t>::max())
+    return Status(StatusCode::kFailedPrecondition, path.string() + ": the mesh is too large for a GLB (4 GiB); use "
+                                                                   "--format ply or obj");
+  std::string out;
+  out.reserve(total);
+  AppendLe<uint32_t>(&out, 0x46546C67);  // "glTF"
+  AppendLe<uint32_t>(&out, 2);
+  AppendLe<uint32_t>(&out, static_cast<uint32_t>(total));
+  AppendLe<uint32_t>(&out, static_cast<uint32_t>(json.size()));
+  AppendLe<uint32_t>(&out, 0x4E4F534A);  // "JSON"
+  out += json;
+  AppendLe<uint32_t>(&out, static_cast<uint32_t>(bin.size()));
+  AppendLe<uint32_t>(&out, 0x004E4942);  // "BIN\0"
+  out += bin;
+  return WriteBytesAtomic(path, out);
 }
 
 // nerfstudio's camera fields for one COLMAP camera (OPENCV with k1, k2, p1, p2).
@@ -156,7 +344,13 @@ StatusOr<ExportResult> ExportSession(const std::string& session_dir, const Expor
   auto progress = [&](const std::string& line) {
     if (options.on_progress) options.on_progress(line);
   };
-  StatusOr<SessionModel> session = LoadSessionModel(session_dir, 1);
+  // Only the nerfstudio export reads the cameras (fx, fy, cx, cy, k1..p2);
+  // the COLMAP export passes any model on and the mesh formats use none.
+  SessionModelNeeds needs;
+  needs.min_images = 1;
+  needs.supported_cameras = options.format == ExportFormat::kNerfstudio;
+  needs.step = "nerfstudio export";
+  StatusOr<SessionModel> session = LoadSessionModel(session_dir, needs);
   if (!session.ok()) return session.status();
   if (session->model.images.empty() || session->model.cameras.empty())
     return Status(StatusCode::kFailedPrecondition,
@@ -256,9 +450,9 @@ StatusOr<ExportResult> ExportSession(const std::string& session_dir, const Expor
         wrote("mesh.obj");
         if (fs::is_regular_file(out / "mesh.mtl", ec)) result.files.push_back("mesh.mtl");
       } else {
-        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.gltf", *mesh));
+        VS_RETURN_IF_ERROR(WriteGltf(out / "mesh.gltf", *mesh));
         wrote("mesh.gltf");
-        VS_RETURN_IF_ERROR(WriteMesh(out / "mesh.glb", *mesh));
+        VS_RETURN_IF_ERROR(WriteGlb(out / "mesh.glb", *mesh));
         wrote("mesh.glb");
       }
       break;

@@ -5,7 +5,9 @@
 //   ply         cloud.ply (dense/cleaned.ply, else dense/fused.ply, else the sparse points, with colours)
 //               and mesh.ply when SESSION/mesh/mesh.ply exists (binary little-endian)
 //   obj         mesh.obj (+ mesh.mtl) of SESSION/mesh/mesh.ply
-//   gltf        mesh.gltf and mesh.glb of SESSION/mesh/mesh.ply
+//   gltf        mesh.gltf (buffer embedded as a data: URI) and mesh.glb of
+//               SESSION/mesh/mesh.ply: positions, unit normals, vertex colours,
+//               uint32 indices (ours; the tests run the Khronos glTF validator)
 //   nerfstudio  transforms.json (nerfstudio's format: fl_x, fl_y, cx, cy, w, h,
 //               camera_model OPENCV with k1, k2, p1, p2, frames with file_path and
 //               a camera-to-world transform_matrix in the OpenGL convention:
@@ -15,7 +17,10 @@
 //
 // Every format is metric (metres) when SESSION/measure.json has a scale and
 // `metric` is set; the transform applied to the model is recorded in
-// export.json next to the files. Open3D writes PLY, OBJ and glTF.
+// export.json next to the files. Open3D writes PLY and OBJ. PLY input goes
+// through recon/cloud/ply.h's header check. nerfstudio refuses cameras it
+// cannot describe (CheckSessionCameras); every format refuses model image
+// names that lead outside the session (ReadSparseModel).
 #pragma once
 
 #include <functional>
@@ -78,7 +83,8 @@ struct ExportResult {
 // Exports SESSION in `options.format`. kNotFound names what is missing (no
 // model: run capture/replay; no mesh: run `viewsphere mesh`); kFailedPrecondition
 // for an empty model; kIoError for unwritable output; kCorrupt for a damaged
-// model, mesh or measure.json.
+// model, mesh or measure.json; kUnsupported for a camera model nerfstudio's
+// fields cannot carry.
 StatusOr<ExportResult> ExportSession(const std::string& session_dir, const ExportOptions& options);
 
 }  // namespace viewsphere

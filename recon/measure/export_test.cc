@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -14,26 +15,29 @@
 #include <open3d/geometry/TriangleMesh.h>
 #include <open3d/io/PointCloudIO.h>
 #include <open3d/io/TriangleMeshIO.h>
-#include <sys/wait.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "fixtures/synthetic_session.h"
+#include "recon/sfm/colmap_database.h"
 #include "recon/sfm/colmap_runner.h"
 #include "recon/measure/measure.h"
+#include "tests/e2e_util.h"
 
 namespace viewsphere {
 namespace {
 namespace fs = std::filesystem;
+using viewsphere_test::FilesBelow;
 
-// Runs a shell command line, returns its exit code and stdout.
-int RunCommand(const std::string& command, std::string* output = nullptr) {
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return -1;
-  char buf[4096];
-  std::string out;
-  while (size_t n = fread(buf, 1, sizeof(buf), pipe)) out.append(buf, n);
-  const int status = pclose(pipe);
-  if (output) *output = out;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+// measure and export of these small sessions take seconds: generous for slow machines.
+const viewsphere_test::RunOptions kCliRun = viewsphere_test::WithTimeout(90);
+
+// Runs viewsphere with `args`, returns its exit code and stdout (with stderr
+// too when `options` merge them).
+int RunViewsphere(const std::vector<std::string>& args, std::string* output = nullptr,
+                  const viewsphere_test::RunOptions& options = kCliRun) {
+  const viewsphere_test::RunResult r = viewsphere_test::RunViewsphere(args, options);
+  if (output) *output = r.out;
+  return r.exit_code;
 }
 
 class ExportTest : public ::testing::Test {
@@ -41,22 +45,13 @@ class ExportTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string((fs::temp_directory_path() / ("vs_export_" + std::to_string(::getpid()))).string());
     fs::remove_all(*dir_);
-    world_ = new SyntheticWorld(SyntheticSceneOptions());
-    auto renderer = Renderer::Create();
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    SyntheticSessionOptions options;
-    options.width = 256;
-    options.height = 192;
-    options.focal_px = 230.0;
-    options.ring_views = 6;
-    options.upper_views = 3;
-    options.sparse_samples = 1000;
-    options.render.msaa_samples = 1;
-    auto truth = MakeSyntheticSession(*dir_, *world_, renderer->get(), options);
-    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
-    truth_ = new SyntheticSessionTruth(*truth);
+    SyntheticSessionOptions options = SmallSessionOptions(256, 192, 230.0, 6, 3, 1000);
+    auto session = MakeDefaultSyntheticSession(*dir_, options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    world_ = session->world.release();
+    truth_ = new SyntheticSessionTruth(session->truth);
     // measure.json with the true scale, as `viewsphere measure` writes it.
-    std::ofstream(*dir_ + "/measure.json") << nlohmann::json{{"scale_m_per_unit", 1.0 / truth->model_from_world.scale},
+    std::ofstream(*dir_ + "/measure.json") << nlohmann::json{{"scale_m_per_unit", 1.0 / truth_->model_from_world.scale},
                                                              {"scale_source", "reference"},
                                                              {"relative_uncertainty", 0.001}}
                                                   .dump();
@@ -202,6 +197,36 @@ TEST_F(ExportTest, PlyObjGltfReadBackByOpen3d) {
   fs::remove_all(*dir_ + "/mesh");
 }
 
+// The mesh and the dense cloud go through the PLY header check: a header
+// claiming billions of elements is refused before anything is allocated.
+TEST_F(ExportTest, PlyHeadersClaimingBillionsOfElementsAreRefused) {
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  fs::create_directories(*dir_ + "/mesh");
+  std::ofstream(*dir_ + "/mesh/mesh.ply", std::ios::binary)
+      << "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
+             "element face 4000000000\nproperty list uchar int vertex_indices\nend_header\n"
+      << std::string(36 + 13, '\0');
+  ExportOptions options;
+  options.format = ExportFormat::kGltf;
+  options.out_dir = *dir_ + "/export/huge";
+  Status s = ExportSession(*dir_, options).status();
+  EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.ToString();
+  EXPECT_NE(s.message().find(*dir_ + "/mesh/mesh.ply"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("4000000000 face"), std::string::npos) << s.message();
+  fs::remove_all(*dir_ + "/mesh");
+
+  fs::create_directories(*dir_ + "/dense");
+  std::ofstream(*dir_ + "/dense/fused.ply", std::ios::binary)
+      << "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n" + xyz + "end_header\n"
+      << std::string(36, '\0');
+  options.format = ExportFormat::kPly;
+  s = ExportSession(*dir_, options).status();
+  EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.ToString();
+  EXPECT_NE(s.message().find(*dir_ + "/dense/fused.ply"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("4000000000 vertex"), std::string::npos) << s.message();
+  fs::remove_all(*dir_ + "/dense");
+}
+
 TEST_F(ExportTest, MeshFormatsWithoutAMeshSayToRunMesh) {
   fs::remove_all(*dir_ + "/mesh");
   ExportOptions options;
@@ -301,14 +326,13 @@ TEST(ExportBadInputTest, NoModelAndUnknownFormat) {
 
 TEST_F(ExportTest, CommandLineEndToEnd) {
   ASSERT_TRUE(fs::exists(VIEWSPHERE_EXE)) << "build the viewsphere target first: " << VIEWSPHERE_EXE;
-  const std::string exe = std::string("'") + VIEWSPHERE_EXE + "' ";
-  const std::string session = "'" + *dir_ + "' ";
+  const std::string& session = *dir_;
   const double true_mm =
       1000.0 * (CameraCenter(truth_->cam_from_world[0]) - CameraCenter(truth_->cam_from_world[3])).norm();
   std::string out;
-  ASSERT_EQ(RunCommand(exe + "measure " + session + "--json --reference-mm " + std::to_string(true_mm) +
-                           " --between " + truth_->image_names[0] + " " + truth_->image_names[3] + " 2>/dev/null",
-                       &out),
+  ASSERT_EQ(RunViewsphere({"measure", session, "--json", "--reference-mm", std::to_string(true_mm), "--between",
+                           truth_->image_names[0], truth_->image_names[3]},
+                          &out),
             0)
       << out;
   const nlohmann::json j = nlohmann::json::parse(out);
@@ -319,14 +343,187 @@ TEST_F(ExportTest, CommandLineEndToEnd) {
   std::ifstream saved(*dir_ + "/measure.json");
   EXPECT_EQ(nlohmann::json::parse(saved).at("scale_m_per_unit"), j.at("scale_m_per_unit"));
 
-  EXPECT_EQ(RunCommand(exe + "export " + session + "--format nerfstudio --out '" + *dir_ + "/e2e_ns' 2>/dev/null"), 0);
+  EXPECT_EQ(RunViewsphere({"export", session, "--format", "nerfstudio", "--out", *dir_ + "/e2e_ns"}), 0);
   EXPECT_TRUE(fs::is_regular_file(*dir_ + "/e2e_ns/transforms.json"));
   // Exit codes: no scale when required 1, missing session 3, no mesh 3, bad option 2 (CLI11: 105 -> ReportError not used).
-  EXPECT_EQ(RunCommand(exe + "measure " + session + "--no-exif --require-scale 2>/dev/null >/dev/null"), 1);
-  EXPECT_EQ(RunCommand(exe + "measure /nonexistent/session 2>/dev/null"), 3);
-  EXPECT_EQ(RunCommand(exe + "export " + session + "--format obj 2>/dev/null"), 3);
-  EXPECT_EQ(RunCommand(exe + "measure " + session + "--reference-mm 100 2>/dev/null"), 2);
-  EXPECT_NE(RunCommand(exe + "export " + session + "--format fbx 2>/dev/null"), 0);
+  EXPECT_EQ(RunViewsphere({"measure", session, "--no-exif", "--require-scale"}), 1);
+  EXPECT_EQ(RunViewsphere({"measure", "/nonexistent/session"}), 3);
+  EXPECT_EQ(RunViewsphere({"export", session, "--format", "obj"}), 3);
+  EXPECT_EQ(RunViewsphere({"measure", session, "--reference-mm", "100"}), 2);
+  EXPECT_NE(RunViewsphere({"export", session, "--format", "fbx"}), 0);
+}
+
+// ROOT/session: two 64x48 images in images/, a two-image model whose camera
+// is `camera_model` (COLMAP's parameter count, a plausible pinhole part) and
+// whose second image is called `second_name`.
+std::string TinySession(const fs::path& root, const std::string& camera_model, const std::string& second_name = "") {
+  const fs::path session = root / "session";
+  fs::create_directories(session / "images");
+  SparseModel model;
+  CameraIntrinsics k;
+  k.model = camera_model;
+  k.width = 64;
+  k.height = 48;
+  const int num_params = ColmapCameraModelNumParams(ColmapCameraModelId(camera_model));
+  EXPECT_GT(num_params, 0) << camera_model;
+  k.params.assign(num_params, 0.0);
+  const bool single_focal = camera_model.rfind("SIMPLE", 0) == 0 || camera_model == "RADIAL" ||
+                            camera_model == "RADIAL_FISHEYE";
+  const std::vector<double> pinhole = single_focal ? std::vector<double>{60, 32, 24} : std::vector<double>{60, 60, 32, 24};
+  for (size_t i = 0; i < pinhole.size() && i < k.params.size(); ++i) k.params[i] = pinhole[i];
+  model.cameras[1] = ModelCamera{1, k};
+  for (int i = 0; i < 2; ++i) {
+    ModelImage image;
+    image.image_id = i + 1;
+    image.camera_id = 1;
+    image.name = "img" + std::to_string(i) + ".png";
+    if (i == 1 && !second_name.empty()) image.name = second_name;
+    image.cam_from_world = LookAt(Eigen::Vector3d(0.3 * i, 0.0, -2.0), Eigen::Vector3d::Zero(), -Eigen::Vector3d::UnitY());
+    model.images[image.image_id] = image;
+    cv::imwrite((session / "images" / ("img" + std::to_string(i) + ".png")).string(),
+                cv::Mat(48, 64, CV_8UC3, cv::Scalar(20, 90, 200)));
+  }
+  for (int i = 0; i < 4; ++i) {
+    ModelPoint3D p;
+    p.point3D_id = i + 1;
+    p.xyz = Eigen::Vector3d(0.1 * i, 0.05 * i, 0.0);
+    model.points3D[p.point3D_id] = p;
+  }
+  EXPECT_TRUE(WriteSparseModel(model, (session / "model").string(), ModelFormat::kBinary).ok());
+  return session.string();
+}
+
+fs::path FreshDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("vs_export_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// A model whose image name leads outside the session is refused with the
+// model file and the name; nothing outside the session is written or removed.
+TEST(ExportBadInputTest, ImageNamesOutsideTheSessionAreRefused) {
+  const fs::path root = FreshDir("escape");
+  for (const std::string& name : {(root / "victim.png").string(), std::string("../../victim.png")}) {
+    // The victim: a file next to the session that the bad name points at.
+    cv::imwrite((root / "victim.png").string(), cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
+    const std::string session = TinySession(root, "PINHOLE", name);
+    const std::set<std::string> before = FilesBelow(root);
+    const std::set<std::string> session_before = FilesBelow(session);
+    std::string out;
+    const int code = RunViewsphere({"export", session, "--format", "nerfstudio", "--out", (root / "out").string()},
+                                   &out, viewsphere_test::WithTimeout(90).MergeOutput());
+    EXPECT_EQ(code, 4) << out;  // kCorrupt
+    EXPECT_NE(out.find(session + "/model/images.bin"), std::string::npos) << out;
+    EXPECT_NE(out.find("image 2 '" + name + "'"), std::string::npos) << out;
+    EXPECT_TRUE(fs::is_regular_file(root / "victim.png")) << "export removed " << (root / "victim.png") << ": " << out;
+    EXPECT_EQ(FilesBelow(root), before) << out;
+    // The library call says the same (and writes nothing either).
+    ExportOptions options;
+    options.format = ExportFormat::kNerfstudio;
+    options.out_dir = (root / "out2").string();
+    const Status s = ExportSession(session, options).status();
+    EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.ToString();
+    EXPECT_NE(s.message().find("image 2 '" + name + "'"), std::string::npos) << s.message();
+    EXPECT_FALSE(fs::exists(root / "out2"));
+    EXPECT_EQ(FilesBelow(session), session_before);
+    fs::remove_all(session);
+  }
+  fs::remove_all(root);
+}
+
+// Camera models the export/measure code cannot use are refused up front with
+// a Status that says what to do, never a failed check (abort).
+TEST(ExportBadInputTest, UnsupportedCameraModelsAreRefusedNotAborted) {
+  const viewsphere_test::RunOptions merged = viewsphere_test::WithTimeout(90).MergeOutput();
+  for (const std::string model : {"FULL_OPENCV", "FOV", "THIN_PRISM_FISHEYE", "OPENCV_FISHEYE"}) {
+    const fs::path root = FreshDir("camera");
+    const std::string session = TinySession(root, model);
+    std::string out;
+    int code = RunViewsphere({"export", session, "--format", "nerfstudio"}, &out, merged);
+    EXPECT_EQ(code, 1) << out;  // kUnsupported; -1 is a crash
+    EXPECT_NE(out.find(session + "/model/cameras.bin: camera 1 uses model " + model), std::string::npos) << out;
+    EXPECT_NE(out.find("nerfstudio export supports SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL and OPENCV"),
+              std::string::npos)
+        << out;
+    EXPECT_NE(out.find("colmap image_undistorter"), std::string::npos) << out;
+    EXPECT_FALSE(fs::exists(session + "/export/nerfstudio/transforms.json"));
+
+    code = RunViewsphere({"measure", session}, &out, merged);
+    EXPECT_EQ(code, 1) << out;
+    EXPECT_NE(out.find("camera 1 uses model " + model), std::string::npos) << out;
+    EXPECT_NE(out.find("colmap image_undistorter"), std::string::npos) << out;
+
+    // The COLMAP export does not look inside the cameras: any model is fine.
+    ExportOptions options;
+    options.format = ExportFormat::kColmap;
+    StatusOr<ExportResult> colmap = ExportSession(session, options);
+    ASSERT_TRUE(colmap.ok()) << colmap.status().ToString();
+    StatusOr<SparseModel> back = ReadSparseModel(colmap->out_dir + "/bin");
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(back->cameras.at(1).intrinsics.model, model);
+    fs::remove_all(root);
+  }
+}
+
+// Runs the Khronos glTF validator (tests/gltf/validate.js, installed by the
+// gltf_validator target's `npm ci`) on `file`; returns its report.
+nlohmann::json KhronosValidate(const std::string& file) {
+  const std::string validator = std::string(VIEWSPHERE_BINARY_DIR) + "/tests/gltf/node_modules/gltf-validator";
+  // Never skipped: a missing validator (npm ci failed) is a failure.
+  EXPECT_TRUE(fs::is_regular_file(validator + "/package.json"))
+      << "the Khronos glTF validator is not installed in " << validator << "; build the gltf_validator target (it "
+      << "runs npm ci, log: " << VIEWSPHERE_BINARY_DIR << "/tests/gltf/npm.log)";
+  const viewsphere_test::RunResult run = viewsphere_test::RunProcess(
+      {"node", std::string(VIEWSPHERE_SOURCE_DIR) + "/tests/gltf/validate.js", "--validator", validator, file},
+      viewsphere_test::WithTimeout(120));
+  const std::string& out = run.out;
+  const int code = run.exit_code;
+  EXPECT_TRUE(code == 0 || code == 1) << "validate.js failed (exit " << code << "): " << out;
+  const nlohmann::json report = nlohmann::json::parse(out, nullptr, /*allow_exceptions=*/false);
+  EXPECT_FALSE(report.is_discarded()) << out;
+  return report;
+}
+
+TEST_F(ExportTest, GltfAndGlbPassTheKhronosValidator) {
+  // A mesh with more than 65536 vertices (32-bit indices) and one with fewer.
+  for (int resolution : {12, 190}) {
+    auto sphere = open3d::geometry::TriangleMesh::CreateSphere(0.02, resolution);
+    sphere->vertex_colors_.assign(sphere->vertices_.size(), Eigen::Vector3d(0.8, 0.2, 0.1));
+    sphere->ComputeVertexNormals();
+    fs::create_directories(*dir_ + "/mesh");
+    ASSERT_TRUE(open3d::io::WriteTriangleMesh(*dir_ + "/mesh/mesh.ply", *sphere));
+    ExportOptions options;
+    options.format = ExportFormat::kGltf;
+    options.out_dir = *dir_ + "/export/gltf_" + std::to_string(resolution);
+    StatusOr<ExportResult> r = ExportSession(*dir_, options);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    for (const char* file : {"mesh.gltf", "mesh.glb"}) {
+      const nlohmann::json report = KhronosValidate(r->out_dir + "/" + file);
+      ASSERT_TRUE(report.is_object()) << file;
+      const nlohmann::json& issues = report.at("issues");
+      EXPECT_EQ(issues.at("numErrors").get<int>(), 0) << file << ":\n" << issues.dump(2);
+      EXPECT_EQ(issues.at("numWarnings").get<int>(), 0) << file << ":\n" << issues.dump(2);
+      EXPECT_EQ(report.at("info").at("totalTriangleCount").get<size_t>(), sphere->triangles_.size()) << file;
+      EXPECT_EQ(report.at("info").at("totalVertexCount").get<size_t>(), sphere->vertices_.size()) << file;
+    }
+    // A GLB's buffer 0 is its BIN chunk: no uri.
+    std::ifstream glb(r->out_dir + "/mesh.glb", std::ios::binary);
+    std::vector<char> bytes((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
+    ASSERT_GT(bytes.size(), 20u);
+    uint32_t header[5];
+    std::memcpy(header, bytes.data(), sizeof(header));
+    const nlohmann::json gj = nlohmann::json::parse(std::string(bytes.data() + 20, header[3]));
+    EXPECT_FALSE(gj.at("buffers").at(0).contains("uri")) << gj.at("buffers").dump();
+    // Open3D still reads the .gltf back.
+    open3d::geometry::TriangleMesh g;
+    ASSERT_TRUE(open3d::io::ReadTriangleMesh(r->out_dir + "/mesh.gltf", g));
+    EXPECT_EQ(g.triangles_.size(), sphere->triangles_.size());
+    EXPECT_EQ(g.vertices_.size(), sphere->vertices_.size());
+    EXPECT_TRUE(g.HasVertexColors());
+    EXPECT_NEAR((g.vertices_[5] - Scale() * sphere->vertices_[5]).norm(), 0.0, 1e-6);
+  }
+  fs::remove_all(*dir_ + "/mesh");
 }
 
 }  // namespace

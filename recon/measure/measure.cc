@@ -1,5 +1,7 @@
 #include "recon/measure/measure.h"
 
+#include "recon/cloud/ply.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -12,27 +14,21 @@
 #include <open3d/io/PointCloudIO.h>
 #include <open3d/io/TriangleMeshIO.h>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 namespace fs = std::filesystem;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The q-quantile (0..1) of values (reordered in place).
-double Quantile(std::vector<double>& values, double q) {
-  VS_CHECK(!values.empty());
-  const size_t k = std::min(values.size() - 1, static_cast<size_t>(std::llround(q * (values.size() - 1))));
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
-  return values[k];
-}
-
 // Extent between the quantiles of the points projected on `axis`.
 double Extent(const std::vector<Eigen::Vector2d>& xy, const Eigen::Vector2d& axis, double lo, double hi,
               std::vector<double>* scratch) {
   scratch->resize(xy.size());
   for (size_t i = 0; i < xy.size(); ++i) (*scratch)[i] = xy[i].dot(axis);
-  const double high = Quantile(*scratch, hi);
-  return high - Quantile(*scratch, lo);
+  const double high = QuantileInPlace(scratch, hi);
+  return high - QuantileInPlace(scratch, lo);
 }
 
 std::string Fixed(double value, int digits) {
@@ -41,16 +37,17 @@ std::string Fixed(double value, int digits) {
   return buf;
 }
 
-// Points of a PLY cloud or mesh (vertices) as model coordinates; empty when unreadable.
-std::vector<Eigen::Vector3d> ReadPlyPoints(const std::string& path, bool mesh) {
+// Points of a PLY cloud or mesh (vertices) as model coordinates, through the
+// project's PLY readers (they refuse headers the file cannot hold).
+StatusOr<std::vector<Eigen::Vector3d>> ReadPlyPoints(const std::string& path, bool mesh) {
   if (mesh) {
-    open3d::geometry::TriangleMesh m;
-    if (!open3d::io::ReadTriangleMesh(path, m)) return {};
-    return m.vertices_;
+    StatusOr<open3d::geometry::TriangleMesh> m = ReadMeshPly(path);
+    if (!m.ok()) return m.status();
+    return std::move(m->vertices_);
   }
-  open3d::geometry::PointCloud cloud;
-  if (!open3d::io::ReadPointCloud(path, cloud)) return {};
-  return cloud.points_;
+  StatusOr<open3d::geometry::PointCloud> cloud = ReadCloudPly(path);
+  if (!cloud.ok()) return cloud.status();
+  return std::move(cloud->points_);
 }
 
 nlohmann::json EstimateToJson(const ScaleEstimate& e) {
@@ -117,7 +114,7 @@ StatusOr<ObjectVolume> EstimateObjectVolumeFromCameras(const SparseModel& model,
 
   std::vector<double> distances;
   for (const Eigen::Vector3d& c : centers) distances.push_back((c - volume.center).norm());
-  const double radius = radius_fraction * Quantile(distances, 0.5);
+  const double radius = radius_fraction * Median(std::move(distances));
   std::vector<double> coords[3];
   for (const auto& [id, point] : model.points3D) {
     if ((point.xyz - volume.center).norm() > radius) continue;
@@ -129,8 +126,8 @@ StatusOr<ObjectVolume> EstimateObjectVolumeFromCameras(const SparseModel& model,
                   "only " + std::to_string(coords[0].size()) +
                       " model points lie near the point the cameras look at; no object to measure");
   for (int k = 0; k < 3; ++k) {
-    volume.box_min[k] = Quantile(coords[k], 0.01);
-    volume.box_max[k] = Quantile(coords[k], 0.99);
+    volume.box_min[k] = QuantileInPlace(&coords[k], 0.01);
+    volume.box_max[k] = QuantileInPlace(&coords[k], 0.99);
     if (!(volume.box_max[k] > volume.box_min[k])) volume.box_max[k] = volume.box_min[k] + 1e-9;
   }
   volume.radius = 0.5 * (volume.box_max - volume.box_min).norm();
@@ -149,8 +146,8 @@ Dimensions MeasureDimensions(const std::vector<Eigen::Vector3d>& points, double 
     scratch.push_back(p.z());
     xy.emplace_back(p.x(), p.y());
   }
-  const double top = Quantile(scratch, hi);
-  out.size.z() = std::isfinite(support_z) ? top - support_z : top - Quantile(scratch, lo);
+  const double top = QuantileInPlace(&scratch, hi);
+  out.size.z() = std::isfinite(support_z) ? top - support_z : top - QuantileInPlace(&scratch, lo);
 
   if (options.footprint == MeasureOptions::Footprint::kObjectAxes) {
     out.size.x() = Extent(xy, Eigen::Vector2d::UnitX(), lo, hi, &scratch);
@@ -202,7 +199,7 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
   auto progress = [&](const std::string& line) {
     if (options.on_progress) options.on_progress(line);
   };
-  StatusOr<SessionModel> session = LoadSessionModel(session_dir, 2);
+  StatusOr<SessionModel> session = LoadSessionModel(session_dir, SessionModelNeeds{2, true, "measure"});
   if (!session.ok()) return session.status();
   MeasureResult result;
   result.session_dir = session_dir;
@@ -287,11 +284,13 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
   for (const auto& [rel, is_mesh] : std::vector<std::pair<std::string, bool>>{
            {"dense/cleaned.ply", false}, {"dense/fused.ply", false}, {"mesh/mesh.ply", true}}) {
     if (!fs::is_regular_file(dir / rel, ec)) continue;
-    raw = ReadPlyPoints((dir / rel).string(), is_mesh);
-    if (raw.empty()) {
-      result.notes.push_back(rel + " has no readable points; skipped");
+    StatusOr<std::vector<Eigen::Vector3d>> read = ReadPlyPoints((dir / rel).string(), is_mesh);
+    if (!read.ok() || read->empty()) {
+      result.notes.push_back(rel + (read.ok() ? " has no points" : " is unreadable (" + read.status().message() + ")") +
+                             "; skipped");
       continue;
     }
+    raw = std::move(*read);
     result.points_source = rel;
     break;
   }

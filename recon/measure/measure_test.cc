@@ -35,23 +35,14 @@ class MeasureSessionTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string((fs::temp_directory_path() / ("vs_measure_" + std::to_string(::getpid()))).string());
     fs::remove_all(*dir_);
-    world_ = new SyntheticWorld(SyntheticSceneOptions());
-    auto renderer = Renderer::Create();
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    SyntheticSessionOptions options;
-    options.width = 480;
-    options.height = 360;
-    options.focal_px = 420.0;
-    options.ring_views = 8;
-    options.upper_views = 4;
+    SyntheticSessionOptions options = SmallSessionOptions(480, 360, 420.0, 8, 4, 3000);
     options.ring_elevation_deg = 30.0;
-    options.sparse_samples = 3000;
-    options.render.msaa_samples = 1;
-    auto truth = MakeSyntheticSession(*dir_, *world_, renderer->get(), options);
-    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
-    truth_ = new SyntheticSessionTruth(*truth);
+    auto session = MakeDefaultSyntheticSession(*dir_, options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    world_ = session->world.release();
+    truth_ = new SyntheticSessionTruth(session->truth);
     const Eigen::AlignedBox3d bounds = world_->ObjectBounds();
-    ASSERT_TRUE(CompositeTableMarker(*dir_, *world_, renderer->get(), *truth_, options.render,
+    ASSERT_TRUE(CompositeTableMarker(*dir_, *world_, session->renderer.get(), *truth_, options.render,
                                      Eigen::Vector3d(bounds.max().x() + 0.03, 0.0, 0.0), kMarkerSideM, 7)
                     .ok());
   }

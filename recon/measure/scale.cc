@@ -14,18 +14,10 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "capture/intrinsics.h"
+#include "capture/stats.h"
 
 namespace viewsphere {
 namespace {
-
-double Median(std::vector<double> values) {
-  VS_CHECK(!values.empty());
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid), values.end());
-  const double upper = values[mid];
-  if (values.size() % 2 == 1) return upper;
-  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid)));
-}
 
 std::string Fixed(double value, int digits) {
   char buf[64];
@@ -283,6 +275,7 @@ StatusOr<ScaleEstimate> EstimateScaleFromExif(const SessionModel& session, const
   }
   ScaleEstimate estimate;
   estimate.source = "exif";
+  VS_CHECK(!inliers.empty());  // tiny outlier_sigmas can reject both of two shots
   estimate.m_per_unit = Median(inliers);
   estimate.num_samples = static_cast<int>(inliers.size());
   // The median's standard error (~1.25 sigma / sqrt(n)) plus the systematic floor.

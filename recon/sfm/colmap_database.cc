@@ -2,7 +2,6 @@
 
 #include <sqlite3.h>
 
-#include <array>
 #include <cstring>
 #include <filesystem>
 #include <set>
@@ -14,26 +13,6 @@ void SqliteCloser::operator()(sqlite3* db) const {
 }
 
 namespace {
-
-struct ModelInfo {
-  const char* name;
-  int num_params;
-};
-
-// Indexed by COLMAP's model id.
-constexpr std::array<ModelInfo, 11> kColmapModels = {{
-    {"SIMPLE_PINHOLE", 3},
-    {"PINHOLE", 4},
-    {"SIMPLE_RADIAL", 4},
-    {"RADIAL", 5},
-    {"OPENCV", 8},
-    {"OPENCV_FISHEYE", 8},
-    {"FULL_OPENCV", 12},
-    {"FOV", 5},
-    {"SIMPLE_RADIAL_FISHEYE", 4},
-    {"RADIAL_FISHEYE", 5},
-    {"THIN_PRISM_FISHEYE", 12},
-}};
 
 // A prepared statement, finalized when it goes out of scope.
 class Statement {
@@ -89,19 +68,18 @@ std::pair<image_id_t, image_id_t> ColmapPairImages(image_pair_id_t pair_id) {
 }
 
 std::string ColmapCameraModelName(int model_id) {
-  if (model_id < 0 || model_id >= static_cast<int>(kColmapModels.size())) return "";
-  return kColmapModels[model_id].name;
+  const CameraModelInfo* m = FindCameraModelById(model_id);
+  return m ? m->name : "";
 }
 
 int ColmapCameraModelId(const std::string& name) {
-  for (size_t i = 0; i < kColmapModels.size(); ++i)
-    if (name == kColmapModels[i].name) return static_cast<int>(i);
-  return -1;
+  const CameraModelInfo* m = FindCameraModel(name);
+  return m ? m->colmap_id : -1;
 }
 
 int ColmapCameraModelNumParams(int model_id) {
-  if (model_id < 0 || model_id >= static_cast<int>(kColmapModels.size())) return 0;
-  return kColmapModels[model_id].num_params;
+  const CameraModelInfo* m = FindCameraModelById(model_id);
+  return m ? m->num_params : 0;
 }
 
 std::string ColmapTwoViewConfigName(int config) {

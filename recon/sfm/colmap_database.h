@@ -35,7 +35,8 @@ image_pair_id_t ColmapPairId(image_id_t image_id1, image_id_t image_id2);
 // The two images of a pair id, smaller id first.
 std::pair<image_id_t, image_id_t> ColmapPairImages(image_pair_id_t pair_id);
 
-// COLMAP camera model ids (SIMPLE_PINHOLE = 0 ... THIN_PRISM_FISHEYE = 10).
+// COLMAP camera model ids (SIMPLE_PINHOLE = 0 ... THIN_PRISM_FISHEYE = 10),
+// read from the one model table, CameraModels() in capture/intrinsics.h.
 // Name "" / -1 / 0 for unknown ids and names.
 std::string ColmapCameraModelName(int model_id);
 int ColmapCameraModelId(const std::string& name);

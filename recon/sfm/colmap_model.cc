@@ -2,6 +2,7 @@
 
 #include "recon/sfm/colmap_database.h"
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstring>
@@ -67,6 +68,49 @@ Status Corrupt(const std::string& message) {
   return Status(StatusCode::kCorrupt, message + "; re-export the model with `colmap model_converter`");
 }
 
+// `name` with control characters (and backslashes) escaped, for messages.
+std::string Printable(const std::string& name) {
+  std::string out;
+  for (unsigned char c : name) {
+    if (c == '\\') {
+      out += "\\\\";
+    } else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\x%02x", c);
+      out += buf;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
+// Image names are paths relative to the session's image folders; consumers
+// join them to SESSION/shots, SESSION/dense/images, EXPORT/images. A name
+// that is empty, absolute, climbs with "..", or holds a NUL or another control
+// character would lead them outside the session: kCorrupt naming the file.
+Status CheckImageName(const std::string& path, image_id_t image_id, const std::string& name) {
+  std::string why;
+  if (name.empty()) {
+    why = "is empty";
+  } else if (name.find('\0') != std::string::npos) {
+    why = "contains a NUL byte";
+  } else if (std::any_of(name.begin(), name.end(),
+                         [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; })) {
+    why = "contains a control character";
+  } else if (name.front() == '/') {
+    why = "is an absolute path";
+  } else {
+    for (const fs::path& part : fs::path(name))
+      if (part == "..") why = "climbs out of the image folder with '..'";
+  }
+  if (why.empty()) return Status::Ok();
+  return Status(StatusCode::kCorrupt, path + ": image " + std::to_string(image_id) + " '" + Printable(name) + "' " +
+                                          why + "; image names must be paths relative to the image folder (as " +
+                                          "\"0001.jpg\" or \"left/0001.jpg\"): rename the image in the model " +
+                                          "(`colmap model_converter --output_type TXT`, edit images.txt) or rebuild it");
+}
+
 // A reader of the binary file at `path` positioned after its record count,
 // which is checked against what the file can hold (`min_record_bytes` each).
 StatusOr<BinaryReader> OpenRecords(const std::string& path, size_t min_record_bytes, uint64_t* count) {
@@ -122,6 +166,7 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
       if (!r.Read(&image.camera_id) || !r.ReadString(&image.name) || !r.Read(&num_points2D) ||
           !r.CheckCount(num_points2D, 24))
         return Corrupt(r.error());
+      VS_RETURN_IF_ERROR(CheckImageName(dir + "/images.bin", image.image_id, image.name));
       image.cam_from_world = Rigid3d(Eigen::Quaterniond(q[0], q[1], q[2], q[3]), Eigen::Vector3d(t[0], t[1], t[2]));
       image.points2D.resize(num_points2D);
       for (ModelPoint2D& p : image.points2D) {
@@ -205,9 +250,11 @@ StatusOr<SparseModel> ReadText(const std::string& dir) {
     double qw, qx, qy, qz, tx, ty, tz;
     if (!(s >> image.image_id >> qw >> qx >> qy >> qz >> tx >> ty >> tz >> image.camera_id))
       return bad(images_path, n);
-    std::getline(s >> std::ws, image.name);
+    // The name is the rest of the line (it may hold spaces, not leading ones).
+    s >> std::ws;
+    std::getline(s, image.name);
     while (!image.name.empty() && (image.name.back() == '\r' || image.name.back() == ' ')) image.name.pop_back();
-    if (image.name.empty()) return bad(images_path, n);
+    VS_RETURN_IF_ERROR(CheckImageName(images_path + " line " + std::to_string(n), image.image_id, image.name));
     image.cam_from_world = Rigid3d(Eigen::Quaterniond(qw, qx, qy, qz), Eigen::Vector3d(tx, ty, tz));
     // The points line follows directly and may be empty, so read it raw.
     std::string points_line;

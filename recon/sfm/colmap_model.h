@@ -68,7 +68,9 @@ struct SparseModel {
 enum class ModelFormat { kBinary, kText };
 
 // Reads DIR/{cameras,images,points3D}.{bin,txt}; picks binary when both exist.
-// kNotFound names the missing file; kCorrupt the file and offset/line at fault.
+// kNotFound names the missing file; kCorrupt the file and offset/line at fault,
+// and an image name that could lead outside the image folder (empty, absolute,
+// a ".." component, a NUL or other control character), naming the image.
 StatusOr<SparseModel> ReadSparseModel(const std::string& dir);
 // Writes the three files atomically (temp + rename) into DIR (created if absent).
 Status WriteSparseModel(const SparseModel& model, const std::string& dir, ModelFormat format);

@@ -174,6 +174,54 @@ TEST_F(ColmapModelTest, DamagedFilesAreNamed) {
   EXPECT_NE(read.status().message().find("NOT_A_MODEL"), std::string::npos);
 }
 
+// Image names are paths below the session's image folders: the readers refuse
+// names that would lead a consumer (dense, export, measure, mesh) outside it.
+TEST_F(ColmapModelTest, ImageNamesThatEscapeTheSessionAreRefused) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"../../x.jpg", "'..'"},
+      {"shots/../../x.jpg", "'..'"},
+      {"..", "'..'"},
+      {"/abs/x.jpg", "absolute"},
+      {"", "empty"},
+      {std::string("a\0b.jpg", 7), "NUL"},
+      {"a\nb.jpg", "control character"},
+  };
+  int k = 0;
+  for (const auto& [name, why] : cases) {
+    for (ModelFormat format : {ModelFormat::kBinary, ModelFormat::kText}) {
+      // A NUL ends a binary name (the rest would be misread); newlines end a text line.
+      if (format == ModelFormat::kBinary && name.find('\0') != std::string::npos) continue;
+      if (format == ModelFormat::kText && name.find('\n') != std::string::npos) continue;
+      SparseModel model = RandomModel(7);
+      model.images.at(4).name = name;
+      const std::string dir = (dir_ / ("names" + std::to_string(k++))).string();
+      ASSERT_TRUE(WriteSparseModel(model, dir, format).ok());
+      StatusOr<SparseModel> read = ReadSparseModel(dir);
+      const std::string file = dir + (format == ModelFormat::kBinary ? "/images.bin" : "/images.txt");
+      ASSERT_FALSE(read.ok()) << "name '" << name << "' was accepted from " << file;
+      EXPECT_EQ(read.status().code(), StatusCode::kCorrupt) << read.status().ToString();
+      const std::string& message = read.status().message();
+      EXPECT_NE(message.find(file), std::string::npos) << message;
+      EXPECT_NE(message.find("image 4"), std::string::npos) << message;
+      EXPECT_NE(message.find(why), std::string::npos) << message;
+      EXPECT_EQ(message.find('\0'), std::string::npos) << "the message carries the raw NUL";
+    }
+  }
+  // Names in sub-folders, with spaces or dots, are fine.
+  SparseModel model = RandomModel(7);
+  model.images.at(1).name = "left/0001.jpg";
+  model.images.at(2).name = "a b..c.jpg";
+  model.images.at(3).name = "./0003.jpg";
+  for (ModelFormat format : {ModelFormat::kBinary, ModelFormat::kText}) {
+    const std::string dir = (dir_ / ("good" + std::to_string(k++))).string();
+    ASSERT_TRUE(WriteSparseModel(model, dir, format).ok());
+    StatusOr<SparseModel> read = ReadSparseModel(dir);
+    ASSERT_TRUE(read.ok()) << read.status().ToString();
+    EXPECT_EQ(read->images.at(1).name, "left/0001.jpg");
+    EXPECT_EQ(read->images.at(2).name, "a b..c.jpg");
+  }
+}
+
 TEST_F(ColmapModelTest, ValidateFindsBrokenTracks) {
   SparseModel model = RandomModel(5);
   model.points3D.begin()->second.track[0].point2D_idx = 19;  // slot that does not refer back

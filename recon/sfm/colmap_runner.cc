@@ -3,7 +3,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -17,6 +17,7 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 extern char** environ;
@@ -95,6 +96,85 @@ std::string TailText(const std::vector<std::string>& tail, size_t max_lines) {
   for (size_t i = start; i < tail.size(); ++i) out += "\n  | " + tail[i];
   return out;
 }
+
+// Why the calls in progress should stop: 0 = they should not, a signal
+// number (SIGINT/SIGTERM delivered to this process), or kCancelRequested.
+// Lock-free, so the signal handler may set it.
+constexpr int kCancelRequested = -1;
+std::atomic<int> g_cancel{0};
+static_assert(std::atomic<int>::is_always_lock_free);
+
+// The stop-signal handlers are installed while at least one call runs, and
+// pass every signal on to the handler they replaced (a loop's StopSignals).
+std::mutex g_signals_mutex;
+int g_running_calls = 0;
+struct sigaction g_previous_int {};
+struct sigaction g_previous_term {};
+bool g_installed_int = false;
+bool g_installed_term = false;
+
+extern "C" void OnColmapStopSignal(int sig, siginfo_t* info, void* context) {
+  g_cancel.store(sig);
+  const struct sigaction& previous = sig == SIGINT ? g_previous_int : g_previous_term;
+  if (previous.sa_flags & SA_SIGINFO) {
+    if (previous.sa_sigaction) previous.sa_sigaction(sig, info, context);
+  } else if (previous.sa_handler != SIG_DFL && previous.sa_handler != SIG_IGN && previous.sa_handler) {
+    previous.sa_handler(sig);
+  }
+}
+
+// Installs the handlers for its lifetime (the first of concurrent calls
+// installs, the last restores). A signal the process ignores stays ignored.
+class StopSignalScope {
+ public:
+  StopSignalScope() {
+    std::lock_guard<std::mutex> lock(g_signals_mutex);
+    if (g_running_calls++ > 0) return;
+    g_installed_int = Install(SIGINT, &g_previous_int);
+    g_installed_term = Install(SIGTERM, &g_previous_term);
+  }
+  ~StopSignalScope() {
+    std::lock_guard<std::mutex> lock(g_signals_mutex);
+    if (--g_running_calls > 0) return;
+    if (g_installed_int) ::sigaction(SIGINT, &g_previous_int, nullptr);
+    if (g_installed_term) ::sigaction(SIGTERM, &g_previous_term, nullptr);
+    g_installed_int = g_installed_term = false;
+  }
+  StopSignalScope(const StopSignalScope&) = delete;
+  StopSignalScope& operator=(const StopSignalScope&) = delete;
+
+ private:
+  static bool Install(int sig, struct sigaction* previous) {
+    if (::sigaction(sig, nullptr, previous) != 0) return false;
+    if (!(previous->sa_flags & SA_SIGINFO) && previous->sa_handler == SIG_IGN) return false;
+    struct sigaction action {};
+    action.sa_sigaction = OnColmapStopSignal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_SIGINFO | SA_RESTART;
+    return ::sigaction(sig, &action, nullptr) == 0;
+  }
+};
+
+std::string CancelReason(int cancel) {
+  if (cancel == kCancelRequested) return "the run was cancelled";
+  return std::string("viewsphere got ") + (cancel == SIGINT ? "SIGINT" : cancel == SIGTERM ? "SIGTERM" : "a signal") +
+         " (" + ::strsignal(cancel) + ")";
+}
+
+// Blocks every signal for its lifetime (around fork, so no handler runs in
+// the child before it resets them).
+class BlockAllSignals {
+ public:
+  BlockAllSignals() {
+    sigset_t all;
+    sigfillset(&all);
+    ::pthread_sigmask(SIG_SETMASK, &all, &saved_);
+  }
+  ~BlockAllSignals() { ::pthread_sigmask(SIG_SETMASK, &saved_, nullptr); }
+
+ private:
+  sigset_t saved_;
+};
 
 std::string LogFileName(const std::string& subcommand) {
   static std::atomic<int> sequence{0};
@@ -184,34 +264,72 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
   FdCloser read_end{pipe_fds[0]};
   FdCloser write_end{pipe_fds[1]};
 
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_adddup2(&actions, write_end.fd, 1);
-  posix_spawn_file_actions_adddup2(&actions, write_end.fd, 2);
-  posix_spawnattr_t attr;
-  posix_spawnattr_init(&attr);
-  // Its own process group, so a timeout stops everything it started.
-  posix_spawnattr_setpgroup(&attr, 0);
-  sigset_t no_signals, default_signals;
-  sigemptyset(&no_signals);
-  sigemptyset(&default_signals);
-  for (int sig : {SIGPIPE, SIGINT, SIGTERM, SIGHUP, SIGCHLD}) sigaddset(&default_signals, sig);
-  posix_spawnattr_setsigmask(&attr, &no_signals);
-  posix_spawnattr_setsigdefault(&attr, &default_signals);
-  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP | POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+  // Interruptible from here on: SIGINT/SIGTERM stop colmap and the call.
+  StopSignalScope stop_signals;
+  if (const int cancel = g_cancel.load(); cancel != 0)
+    return Status(StatusCode::kCancelled, command + " was not started: " + CancelReason(cancel) + ": " + command_line);
+
+  // Reports an exec failure to the parent (closed by a successful exec).
+  int exec_fds[2];
+  if (::pipe2(exec_fds, O_CLOEXEC) != 0)
+    return Status(StatusCode::kInternal, "cannot create a pipe for " + command + ": " + std::strerror(errno));
+  FdCloser exec_read{exec_fds[0]};
+  FdCloser exec_write{exec_fds[1]};
 
   std::vector<char*> argv;
   for (std::string& a : result.argv) argv.push_back(a.data());
   argv.push_back(nullptr);
+  const pid_t parent_pid = ::getpid();
   const auto start = std::chrono::steady_clock::now();
   pid_t pid = -1;
-  const int spawn_error = ::posix_spawn(&pid, argv[0], &actions, &attr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  posix_spawnattr_destroy(&attr);
-  if (spawn_error != 0)
-    return Status(StatusCode::kUnavailable, "cannot run " + result.argv[0] + ": " + std::strerror(spawn_error) +
-                                                "; " + kInstallHint);
+  int fork_error = 0;
+  {
+    BlockAllSignals blocked;
+    pid = ::fork();
+    fork_error = errno;
+    if (pid == 0) {
+      // The child: async-signal-safe calls only until exec. Its own process
+      // group, so a stop reaches everything it starts; killed when the thread
+      // that started it dies (viewsphere SIGKILLed, crashed): PDEATHSIG.
+      ::setpgid(0, 0);
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (::getppid() != parent_pid) ::_exit(127);  // the parent died before prctl
+      struct sigaction default_action {};
+      default_action.sa_handler = SIG_DFL;
+      sigemptyset(&default_action.sa_mask);
+      for (int sig : {SIGPIPE, SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGCHLD}) ::sigaction(sig, &default_action, nullptr);
+      const int null_fd = ::open("/dev/null", O_RDONLY | O_CLOEXEC);
+      if (null_fd < 0 || ::dup2(null_fd, 0) < 0 || ::dup2(write_end.fd, 1) < 0 || ::dup2(write_end.fd, 2) < 0) {
+        const int error = errno;
+        (void)!::write(exec_fds[1], &error, sizeof(error));
+        ::_exit(127);
+      }
+      sigset_t none;
+      sigemptyset(&none);
+      ::pthread_sigmask(SIG_SETMASK, &none, nullptr);
+      ::execve(argv[0], argv.data(), environ);
+      const int error = errno;
+      (void)!::write(exec_fds[1], &error, sizeof(error));
+      ::_exit(127);
+    }
+    // Also here, so a stop right after fork finds the group.
+    if (pid > 0) ::setpgid(pid, pid);
+  }
+  if (pid < 0)
+    return Status(StatusCode::kInternal, "cannot start " + command + ": fork failed: " + std::strerror(fork_error));
+  ::close(exec_write.fd);
+  exec_write.fd = -1;
+  int exec_error = 0;
+  ssize_t got = 0;
+  while ((got = ::read(exec_read.fd, &exec_error, sizeof(exec_error))) < 0 && errno == EINTR) {
+  }
+  if (got == static_cast<ssize_t>(sizeof(exec_error))) {
+    int ignored = 0;
+    while (::waitpid(pid, &ignored, 0) < 0 && errno == EINTR) {
+    }
+    return Status(StatusCode::kUnavailable, "cannot run " + result.argv[0] + ": " + std::strerror(exec_error) + "; " +
+                                                kInstallHint);
+  }
   ::close(write_end.fd);
   write_end.fd = -1;
   ::fcntl(read_end.fd, F_SETFL, ::fcntl(read_end.fd, F_GETFL) | O_NONBLOCK);
@@ -219,6 +337,7 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
   OutputCollector output(options_, log.is_open() ? &log : nullptr);
   const auto deadline = start + options_.timeout;
   bool timed_out = false;
+  int cancelled = 0;  // g_cancel's value when the stop began
   bool killed = false;
   bool exited = false;
   std::chrono::steady_clock::time_point kill_at{};
@@ -238,11 +357,12 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
         // The leader is a zombie, so its group id is still reserved: stop
         // anything it left behind.
         ::kill(-pid, SIGKILL);
-      } else if (!timed_out && now >= deadline) {
-        timed_out = true;
+      } else if (!timed_out && !cancelled && (now >= deadline || g_cancel.load() != 0)) {
+        if (now >= deadline) timed_out = true;
+        else cancelled = g_cancel.load();
         ::kill(-pid, SIGTERM);
         kill_at = now + options_.kill_grace;
-      } else if (timed_out && !killed && now >= kill_at) {
+      } else if ((timed_out || cancelled) && !killed && now >= kill_at) {
         killed = true;
         ::kill(-pid, SIGKILL);
       }
@@ -278,8 +398,13 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
     log << "\n# wall time " << FormatSeconds(result.wall_s);
     if (WIFEXITED(wait_status)) log << ", exit code " << WEXITSTATUS(wait_status);
     if (WIFSIGNALED(wait_status)) log << ", " << SignalName(WTERMSIG(wait_status));
-    log << (timed_out ? ", stopped after the timeout\n" : "\n");
+    log << (timed_out ? ", stopped after the timeout\n" : cancelled ? ", stopped: " + CancelReason(cancelled) + "\n" : "\n");
   }
+
+  if (cancelled)
+    return Status(StatusCode::kCancelled, command + " was stopped after " + FormatSeconds(result.wall_s) + " because " +
+                                              CancelReason(cancelled) + "; its output is incomplete: " +
+                                              command_line + log_note + TailText(result.tail, 5));
 
   if (timed_out)
     return Status(StatusCode::kTimeout,
@@ -298,6 +423,10 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
                                              log_note + TailText(result.tail, 10));
   return result;
 }
+
+void CancelColmapRuns() { g_cancel.store(kCancelRequested); }
+void ClearColmapCancel() { g_cancel.store(0); }
+bool ColmapCancelRequested() { return g_cancel.load() != 0; }
 
 std::string CommandLineText(const std::vector<std::string>& argv) {
   std::string out;

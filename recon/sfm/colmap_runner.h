@@ -1,7 +1,16 @@
 // COLMAP driven as a subprocess: one `colmap <command> <args...>` per call,
-// started with posix_spawn from an argv vector (never through a shell), with
-// a timeout (SIGTERM, then SIGKILL), its stdout and stderr captured to a log
-// file and the last lines kept for messages, and the wall time measured.
+// started with fork + execve from an argv vector (never through a shell), in
+// its own process group, with a timeout (SIGTERM to the group, then SIGKILL),
+// its stdout and stderr captured to a log file and the last lines kept for
+// messages, and the wall time measured.
+//
+// Stopping: while a call runs, SIGINT and SIGTERM delivered to this process
+// (Ctrl-C, `kill`) stop colmap's process group the same way and the call
+// returns kCancelled within a moment; the handler they replaced (e.g. a
+// loop's StopSignals) still sees the signal, and a signal the process ignores
+// stays ignored. CancelColmapRuns() does the same from code. colmap also dies
+// with the thread that started it (PR_SET_PDEATHSIG = SIGKILL), so a
+// viewsphere killed with SIGKILL or crashing leaves no colmap behind.
 #pragma once
 
 #include <chrono>
@@ -52,8 +61,9 @@ class ColmapRunner {
   StatusOr<std::string> ResolveBinary() const;
   // Runs `colmap <args...>` (args[0] is the subcommand, e.g. "feature_extractor").
   // Outcomes: kUnavailable when colmap is missing; kTimeout naming the command;
-  // kInternal with the command and the last output lines for a non-zero exit
-  // or a crash (the signal is named).
+  // kCancelled when stopped by SIGINT/SIGTERM or CancelColmapRuns() (or not
+  // started, when that happened before); kInternal with the command and the
+  // last output lines for a non-zero exit or a crash (the signal is named).
   StatusOr<ColmapRunResult> Run(const std::vector<std::string>& args) const;
 
   const ColmapRunnerOptions& options() const { return options_; }
@@ -100,6 +110,15 @@ struct PairMatchingOptions {
   Status Check() const;
 };
 std::vector<std::string> MatchesImporterArgs(const PairMatchingOptions& options);
+
+// Stops every colmap call in progress in this process and makes it return
+// kCancelled (async-signal-safe: a signal handler may call it). Once asked,
+// by this or by SIGINT/SIGTERM during a call, calls started afterwards return
+// kCancelled at once (the user asked viewsphere to stop) until
+// ClearColmapCancel().
+void CancelColmapRuns();
+void ClearColmapCancel();
+bool ColmapCancelRequested();
 
 // "colmap feature_extractor --database_path x ..." for messages (arguments
 // with spaces quoted).

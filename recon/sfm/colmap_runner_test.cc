@@ -1,12 +1,17 @@
 #include "recon/sfm/colmap_runner.h"
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -32,8 +37,10 @@ class FakeColmapTest : public ::testing::Test {
     if (env) old_env_ = env;
     unsetenv("VIEWSPHERE_COLMAP");
     setenv("PATH", (dir_ + "/bin:" + old_path_).c_str(), 1);
+    ClearColmapCancel();
   }
   void TearDown() override {
+    ClearColmapCancel();
     setenv("PATH", old_path_.c_str(), 1);
     if (old_env_)
       setenv("VIEWSPHERE_COLMAP", old_env_->c_str(), 1);
@@ -203,6 +210,139 @@ TEST_F(FakeColmapTest, TailKeepsTheLastLinesOnly) {
   ASSERT_TRUE(result.ok());
   EXPECT_EQ(result->tail, (std::vector<std::string>{"line 98", "line 99", "line 100"}));
   EXPECT_TRUE(result->log_path.empty());
+}
+
+// Reads the pid a fake colmap wrote to `path` (waits up to 5 s for it).
+pid_t WaitForPidFile(const std::string& path) {
+  for (int i = 0; i < 500; ++i) {
+    std::ifstream in(path);
+    pid_t pid = 0;
+    if (in >> pid && pid > 0) return pid;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return -1;
+}
+
+// Gone, or a zombie waiting for whoever adopted it to reap it.
+bool GoneOrZombie(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string id, comm, state;
+  if (!(stat >> id >> comm >> state)) return true;
+  return state == "Z";
+}
+
+// The test's own handler, to see that the runner passes stop signals on.
+std::atomic<int> g_test_handler_signal{0};
+extern "C" void TestStopHandler(int sig) { g_test_handler_signal = sig; }
+
+// A stop requested while colmap runs (the cancel call, SIGINT, SIGTERM) ends
+// the call within a moment: colmap's process group is stopped and the call
+// returns kCancelled; the caller's own handler still sees the signal.
+TEST_F(FakeColmapTest, CancelAndStopSignalsEndTheCallPromptly) {
+  const std::string pid_file = dir_ + "/colmap.pid";
+  WriteFakeColmap("echo $$ > " + pid_file + "\necho mapping\nexec sleep 30");
+  for (const int how : {0, SIGINT, SIGTERM}) {
+    std::filesystem::remove(pid_file);
+    g_test_handler_signal = 0;
+    struct sigaction mine {}, saved {};
+    mine.sa_handler = TestStopHandler;
+    sigemptyset(&mine.sa_mask);
+    if (how != 0) ASSERT_EQ(::sigaction(how, &mine, &saved), 0);
+    ColmapRunnerOptions options = Options();
+    options.timeout = std::chrono::seconds(5);  // far beyond the 2 s allowed
+    ColmapRunner runner(options);
+    std::thread stopper([&] {
+      WaitForPidFile(pid_file);
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      if (how == 0) CancelColmapRuns();
+      else ::kill(::getpid(), how);
+    });
+    const auto start = std::chrono::steady_clock::now();
+    StatusOr<ColmapRunResult> result = runner.Run({"mapper", "--database_path", "db.db"});
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    stopper.join();
+    ASSERT_FALSE(result.ok()) << how;
+    EXPECT_EQ(result.status().code(), StatusCode::kCancelled) << result.status().ToString();
+    EXPECT_NE(result.status().message().find("colmap mapper was stopped"), std::string::npos)
+        << result.status().message();
+    if (how != 0) EXPECT_NE(result.status().message().find(::strsignal(how)), std::string::npos)
+        << result.status().message();
+    EXPECT_LT(elapsed, 2.0) << "signal " << how;
+    const pid_t child = WaitForPidFile(pid_file);
+    ASSERT_GT(child, 0);
+    bool gone = false;
+    for (int i = 0; i < 100 && !gone; ++i) {
+      gone = GoneOrZombie(child);
+      if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    EXPECT_TRUE(gone) << "colmap " << child << " survived the stop";
+    if (!gone) ::kill(child, SIGKILL);
+    if (how != 0) {
+      EXPECT_EQ(g_test_handler_signal.load(), how) << "the caller's handler did not see the signal";
+      // The caller's handler is back in place.
+      struct sigaction now {};
+      ASSERT_EQ(::sigaction(how, nullptr, &now), 0);
+      EXPECT_EQ(now.sa_handler, &TestStopHandler);
+      ::sigaction(how, &saved, nullptr);
+    }
+    // Until cleared, later calls are cancelled at once (the user asked to stop).
+    const auto again = std::chrono::steady_clock::now();
+    EXPECT_EQ(runner.Run({"mapper"}).status().code(), StatusCode::kCancelled);
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - again).count(), 0.5);
+    ClearColmapCancel();
+  }
+  // A colmap that ignores SIGTERM gets SIGKILL after the grace.
+  WriteFakeColmap("trap '' TERM INT\necho $$ > " + pid_file + "\nwhile true; do sleep 0.1; done");
+  std::filesystem::remove(pid_file);
+  ColmapRunnerOptions options = Options();
+  options.timeout = std::chrono::seconds(5);
+  options.kill_grace = std::chrono::milliseconds(300);
+  std::thread stopper([&] {
+    WaitForPidFile(pid_file);
+    CancelColmapRuns();
+  });
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(ColmapRunner(options).Run({"mapper"}).status().code(), StatusCode::kCancelled);
+  stopper.join();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 2.0);
+}
+
+// colmap dies with the process that started it, even when that one is
+// SIGKILLed (no handler runs): the child has PR_SET_PDEATHSIG.
+TEST_F(FakeColmapTest, ColmapDiesWithAKilledParent) {
+  const std::string pid_file = dir_ + "/colmap.pid";
+  WriteFakeColmap("echo $$ > " + pid_file + "\nexec sleep 30");
+  // Adopt orphans, so the fake colmap becomes our child when its parent dies
+  // and its end can be waited for exactly.
+  ASSERT_EQ(::prctl(PR_SET_CHILD_SUBREAPER, 1), 0);
+  const pid_t parent = ::fork();
+  ASSERT_GE(parent, 0);
+  if (parent == 0) {
+    ColmapRunnerOptions options = Options();
+    options.timeout = std::chrono::seconds(60);
+    (void)ColmapRunner(options).Run({"patch_match_stereo"});
+    ::_exit(0);
+  }
+  const pid_t colmap = WaitForPidFile(pid_file);
+  ASSERT_GT(colmap, 0);
+  ASSERT_EQ(::kill(parent, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(parent, &status, 0), parent);
+  const auto killed_at = std::chrono::steady_clock::now();
+  bool gone = false;
+  while (!gone && std::chrono::steady_clock::now() - killed_at < std::chrono::seconds(3)) {
+    const pid_t reaped = ::waitpid(colmap, &status, WNOHANG);
+    gone = reaped == colmap || (reaped < 0 && errno == ECHILD && GoneOrZombie(colmap));
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(gone) << "colmap " << colmap << " outlived its killed parent " << parent;
+  if (!gone) {
+    ::kill(colmap, SIGKILL);
+    ::waitpid(colmap, &status, 0);
+  } else if (WIFSIGNALED(status)) {
+    EXPECT_EQ(WTERMSIG(status), SIGKILL);
+  }
+  ::prctl(PR_SET_CHILD_SUBREAPER, 0);
 }
 
 TEST(ColmapCommandsTest, BuildersPassCpuFlagsAndKnownIntrinsics) {

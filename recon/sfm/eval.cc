@@ -7,16 +7,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "capture/stats.h"
+
 namespace viewsphere {
 
 namespace {
-
-double MedianOf(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
 
 Rigid3d FromRotationMatrix(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
   // Re-orthonormalize: reference files carry rounded matrices.
@@ -68,9 +63,9 @@ StatusOr<PoseErrors> ComparePoses(const std::map<std::string, Rigid3d>& estimate
     rotations.push_back(rotation_deg);
     positions.push_back(position);
   }
-  errors.median_rotation_deg = MedianOf(rotations);
+  errors.median_rotation_deg = Median(rotations);
   errors.max_rotation_deg = *std::max_element(rotations.begin(), rotations.end());
-  errors.median_position = MedianOf(positions);
+  errors.median_position = Median(std::move(positions));
   return errors;
 }
 

@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "capture/exif.h"
+#include "capture/stats.h"
 #include "recon/sfm/camera.h"
 
 namespace viewsphere {
@@ -44,13 +45,6 @@ std::string Degrees(double deg) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.1f°", deg);
   return buffer;
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
 }
 
 std::pair<image_id_t, image_id_t> PairKey(image_id_t a, image_id_t b) {
@@ -670,7 +664,8 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
       angles.push_back(TriangulationAngle(center_partner, center_shot, *X));
       points.push_back({*X, m.idx1, m.idx2});
     }
-    const double median_angle = Median(angles);
+    // 0 without points (not NaN): the rejection below reports 0°.
+    const double median_angle = angles.empty() ? 0.0 : Median(std::move(angles));
     const double homography_ratio =
         HomographyInlierRatio(partner->normalized, shot->normalized, matches, focal, options_.two_view.max_error_px);
     const bool enough_points = static_cast<int>(points.size()) >= options_.init_min_num_inliers / 2;

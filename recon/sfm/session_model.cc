@@ -37,7 +37,40 @@ StatusOr<std::string> ResolveSessionImage(const std::string& session_dir, const 
   return FindImage(session_dir, name, ShotsBySourceName(session_dir));
 }
 
+Status CheckSessionCameras(const SessionModel& session, const std::string& step) {
+  std::error_code ec;
+  const fs::path model(session.model_dir);
+  // ReadSparseModel's choice: binary when both exist.
+  const std::string file =
+      (fs::exists(model / "cameras.bin", ec) ? model / "cameras.bin" : model / "cameras.txt").string();
+  const std::string who = step.empty()
+                              ? "viewsphere's dense (CPU backend), mesh colours, measure and nerfstudio export support"
+                              : "viewsphere's " + step + " supports";
+  for (const auto& [id, camera] : session.model.cameras) {
+    const CameraIntrinsics& k = camera.intrinsics;
+    if (CameraModelNumParams(k.model) == 0)
+      return Status(StatusCode::kUnsupported,
+                    file + ": camera " + std::to_string(id) + " uses model " + k.model + "; " + who +
+                        " SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL and OPENCV; undistort the images "
+                        "with `colmap image_undistorter --image_path IMAGES --input_path " +
+                        session.model_dir +
+                        " --output_path OUT` (it writes PINHOLE cameras) and use OUT/sparse as the session's model "
+                        "and OUT/images as its images");
+    if (const Status valid = k.Check(); !valid.ok())
+      return Status(StatusCode::kCorrupt, file + ": camera " + std::to_string(id) + ": " + valid.message() +
+                                              "; re-run the reconstruction or fix the camera in the model");
+  }
+  return Status::Ok();
+}
+
 StatusOr<SessionModel> LoadSessionModel(const std::string& session_dir, int min_images) {
+  SessionModelNeeds needs;
+  needs.min_images = min_images;
+  return LoadSessionModel(session_dir, needs);
+}
+
+StatusOr<SessionModel> LoadSessionModel(const std::string& session_dir, const SessionModelNeeds& needs) {
+  const int min_images = needs.min_images;
   SessionModel out;
   out.session_dir = session_dir;
   out.model_dir = (fs::path(session_dir) / "model").string();
@@ -54,6 +87,7 @@ StatusOr<SessionModel> LoadSessionModel(const std::string& session_dir, int min_
                   out.model_dir + ": the model has " + std::to_string(out.model.images.size()) +
                       " registered images, at least " + std::to_string(min_images) +
                       " are needed; capture more shots and resume the session");
+  if (needs.supported_cameras) VS_RETURN_IF_ERROR(CheckSessionCameras(out, needs.step));
   // One manifest read for every name (VerifySession checksums every shot).
   const std::map<std::string, std::string> by_source = ShotsBySourceName(session_dir);
   const fs::path dir(session_dir);

@@ -37,10 +37,32 @@ struct SessionModel {
 // kNotFound names the image and the session.
 StatusOr<std::string> ResolveSessionImage(const std::string& session_dir, const std::string& name);
 
+// What a step needs of a session's model.
+struct SessionModelNeeds {
+  int min_images = 2;
+  // Check every camera up front against the models the steps after capture
+  // can project and undistort (CameraIntrinsics': SIMPLE_PINHOLE, PINHOLE,
+  // SIMPLE_RADIAL, RADIAL, OPENCV) and against CameraIntrinsics::Check().
+  // Off for steps that pass the cameras on untouched (COLMAP export, COLMAP's
+  // own dense backend).
+  bool supported_cameras = true;
+  // The step, for messages ("dense (CPU backend)", "measure"); empty = the steps in general.
+  std::string step;
+};
+
 // Loads SESSION/model and resolves every image. kNotFound when there is no
 // model (says to run replay/capture/demo first), kCorrupt for a damaged
-// model or object.json, kFailedPrecondition for fewer than `min_images`
-// registered images.
+// model (image names leading outside the session included) or object.json,
+// kFailedPrecondition for fewer than `min_images` registered images, and
+// CheckSessionCameras' outcomes when `supported_cameras`.
+StatusOr<SessionModel> LoadSessionModel(const std::string& session_dir, const SessionModelNeeds& needs);
+// The same with supported cameras required (measure, mesh).
 StatusOr<SessionModel> LoadSessionModel(const std::string& session_dir, int min_images = 2);
+
+// kUnsupported naming the model's cameras file, the camera and its model
+// when a camera uses a model `step` cannot use (says to undistort with
+// `colmap image_undistorter`); kCorrupt when its parameters fail
+// CameraIntrinsics::Check() (non-positive focal, principal point outside).
+Status CheckSessionCameras(const SessionModel& session, const std::string& step = "");
 
 }  // namespace viewsphere

@@ -34,3 +34,8 @@ viewsphere_add_test(bench_guidance_test
   LIBS viewsphere_capture
   TIMEOUT 300
   CLI)
+# The catch-all around every subcommand.
+viewsphere_add_test(cli_guard_test
+  SOURCES guard_test.cc
+  LIBS viewsphere_capture
+  TIMEOUT 30)

@@ -1,5 +1,7 @@
 // `viewsphere cameras [--json]`: every frame-source backend in the registry
-// (built or not, with its capabilities) and the devices each one finds.
+// (built or not, with its capabilities) and the devices each one finds, with
+// the interface each was found on where the backend has several (Aravis:
+// GigEVision, USB3Vision, Fake; JSON "interface", null for the others).
 // Exits 0 even when no camera is found: finding none is an answer.
 #include <cstdio>
 #include <memory>
@@ -68,9 +70,12 @@ void PrintText(const Backend& backend, const BackendSurvey& survey) {
   } else if (survey.devices.empty()) {
     std::printf("  none found\n");
   } else {
-    for (const DeviceInfo& device : survey.devices)
-      std::printf("  %-28s %s%s%s\n", device.uri.c_str(), device.name.c_str(), device.details.empty() ? "" : "  ",
-                  device.details.c_str());
+    for (const DeviceInfo& device : survey.devices) {
+      std::string details = device.interface_name.empty() ? "" : "interface " + device.interface_name;
+      if (!device.details.empty()) details += (details.empty() ? "" : ", ") + device.details;
+      std::printf("  %-28s %s%s%s\n", device.uri.c_str(), device.name.c_str(), details.empty() ? "" : "  ",
+                  details.c_str());
+    }
   }
   std::fflush(stdout);  // one backend at a time: enumeration can take a moment
 }
@@ -78,7 +83,11 @@ void PrintText(const Backend& backend, const BackendSurvey& survey) {
 nlohmann::ordered_json ToJson(const Backend& backend, const BackendSurvey& survey) {
   nlohmann::ordered_json devices = nlohmann::ordered_json::array();
   for (const DeviceInfo& device : survey.devices)
-    devices.push_back({{"uri", device.uri}, {"name", device.name}, {"details", device.details}});
+    devices.push_back({{"uri", device.uri},
+                       {"name", device.name},
+                       {"interface", device.interface_name.empty() ? nlohmann::ordered_json(nullptr)
+                                                                   : nlohmann::ordered_json(device.interface_name)},
+                       {"details", device.details}});
   nlohmann::ordered_json entry = {
       {"scheme", backend.scheme},
       {"description", backend.description},

@@ -245,6 +245,10 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
                 "files are its shots, and curated sets often have black backgrounds");
   AddLoopOptions(cmd, &run->session);
   cmd->callback([context, run, folder, strict, gate] {
+    if (Status check = run->session.Check(); !check.ok()) {
+      context->exit_code = ReportError(check);
+      return;
+    }
     std::error_code ec;
     if (!fs::is_directory(*folder, ec)) {
       context->exit_code = ReportError(Status(StatusCode::kNotFound, *folder + " is not a folder of images"));
@@ -301,6 +305,10 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("--no-motion-check{false}", run->record.check_motion, "do not reject frames for camera motion");
   AddLoopOptions(cmd, &run->session);
   cmd->callback([context, run] {
+    if (Status check = run->session.Check(); !check.ok()) {
+      context->exit_code = ReportError(check);
+      return;
+    }
     LoopRun capture = *run;
     capture.record.app_options = {{"command", "capture"}};
     context->exit_code = RunLoop(context, capture);
@@ -319,6 +327,10 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("session", *dir, "session folder")->required();
   AddLoopOptions(cmd, options.get());
   cmd->callback([context, dir, options] {
+    if (Status check = (*options).Check(); !check.ok()) {
+      context->exit_code = ReportError(check);
+      return;
+    }
     const SessionSnapshot snapshot = VerifySession(*dir);
     if (!snapshot.status().ok()) {
       context->exit_code = ReportError(snapshot.status());

@@ -23,7 +23,7 @@ std::string Fixed(double value, int digits) {
 
 nlohmann::json SnapshotToJson(const SessionSnapshot& snap) {
   nlohmann::json j = SessionHeaderToJson(snap.header);
-  j["dir"] = snap.dir;
+  j["dir"] = EscapeNonUtf8(snap.dir);  // JSON text must be UTF-8; folder names need not be
   j["ok"] = snap.status().ok();
   j["schema_version"] = snap.schema_version;
   j["journal_seq"] = snap.journal_seq;

@@ -6,6 +6,7 @@
 #include "fixtures/synthetic_source.h"
 #include "capture/memory.h"
 #include "ui/cli/commands.h"
+#include "ui/cli/guard.h"
 
 namespace viewsphere {
 
@@ -28,25 +29,27 @@ int ReportError(const Status& status) {
 int main(int argc, char** argv) {
   using namespace viewsphere;
   RetainFreedMemory();
-  CommandContext context{MakeBuiltinRegistry(), 0};
-  // The synthetic world is a frame source too (demo, tests, benchmarks).
-  context.registry.Register(MakeSyntheticBackend());
-  CLI::App app{"viewsphere: guided capture for image-based 3D modeling"};
-  app.require_subcommand(1);
-  AddDemoCommand(&app, &context);
-  AddCaptureCommand(&app, &context);
-  AddReplayCommand(&app, &context);
-  AddResumeCommand(&app, &context);
-  AddCamerasCommand(&app, &context);
-  AddRecordCommand(&app, &context);
-  AddSessionCommand(&app, &context);
-  AddCalibrateCommand(&app, &context);
-  AddBenchCommand(&app, &context);
-  AddDenseCommand(&app, &context);
-  AddCleanCommand(&app, &context);
-  AddMeshCommand(&app, &context);
-  AddMeasureCommand(&app, &context);
-  AddExportCommand(&app, &context);
-  CLI11_PARSE(app, argc, argv);
-  return context.exit_code;
+  return RunGuarded([argc, argv] {
+    CommandContext context{MakeBuiltinRegistry(), 0};
+    // The synthetic world is a frame source too (demo, tests, benchmarks).
+    context.registry.Register(MakeSyntheticBackend());
+    CLI::App app{"viewsphere: guided capture for image-based 3D modeling"};
+    app.require_subcommand(1);
+    AddDemoCommand(&app, &context);
+    AddCaptureCommand(&app, &context);
+    AddReplayCommand(&app, &context);
+    AddResumeCommand(&app, &context);
+    AddCamerasCommand(&app, &context);
+    AddRecordCommand(&app, &context);
+    AddSessionCommand(&app, &context);
+    AddCalibrateCommand(&app, &context);
+    AddBenchCommand(&app, &context);
+    AddDenseCommand(&app, &context);
+    AddCleanCommand(&app, &context);
+    AddMeshCommand(&app, &context);
+    AddMeasureCommand(&app, &context);
+    AddExportCommand(&app, &context);
+    CLI11_PARSE(app, argc, argv);
+    return context.exit_code;
+  });
 }

@@ -101,9 +101,25 @@ std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& op
 }
 
 Status SessionLoopOptions::Check() const {
-  if (!(colmap_timeout_s > 0.0)) return Status(StatusCode::kInvalidArgument, "--colmap-timeout must be > 0 seconds");
-  // The engine's workspace is set by SessionLoop::Start; the rest is checked by CaptureLoop::Begin.
+  // The values a command line sets are named by their flags; the rest of the
+  // loop's options are checked with the workspace in place (SessionLoop::Start).
+  if (!(colmap_timeout_s >= kMinColmapTimeoutS) || !std::isfinite(colmap_timeout_s))
+    return Status(StatusCode::kInvalidArgument, "--colmap-timeout must be a number of seconds >= 0.001 (default 600)");
+  if (loop.sfm.global_ba_every < 0)
+    return Status(StatusCode::kInvalidArgument,
+                  "--global-ba-every must be >= 0 (registrations between global bundle adjustments; 0 = never)");
+  if (loop.max_match_partners < 1)
+    return Status(StatusCode::kInvalidArgument, "--max-partners must be >= 1 (shots each new shot is matched with)");
   return loop.guidance.Check();
+}
+
+CaptureLoopOptions SessionLoop::LoopOptions(const SessionHeader& header) const {
+  CaptureLoopOptions loop_options = options_.loop;
+  loop_options.sfm.workspace_dir = (fs::path(session_dir_) / "sfm").string();
+  loop_options.sfm.colmap.timeout = std::chrono::milliseconds(static_cast<int64_t>(options_.colmap_timeout_s * 1000.0));
+  if (!loop_options.sfm.known_intrinsics && header.intrinsics && Trusted(*header.intrinsics))
+    loop_options.sfm.known_intrinsics = header.intrinsics;
+  return loop_options;
 }
 
 SessionLoop::SessionLoop(std::string session_dir, SessionLoopOptions options)
@@ -117,11 +133,11 @@ void SessionLoop::Print(const std::string& line) const {
 
 Status SessionLoop::Start(const SessionHeader& header) {
   VS_RETURN_IF_ERROR(options_.Check());
-  CaptureLoopOptions loop_options = options_.loop;
-  loop_options.sfm.workspace_dir = (fs::path(session_dir_) / "sfm").string();
-  loop_options.sfm.colmap.timeout = std::chrono::milliseconds(static_cast<int64_t>(options_.colmap_timeout_s * 1000.0));
-  if (!loop_options.sfm.known_intrinsics && header.intrinsics && Trusted(*header.intrinsics))
-    loop_options.sfm.known_intrinsics = header.intrinsics;
+  const CaptureLoopOptions loop_options = LoopOptions(header);
+  // Options that reach the loop (e.g. a session's saved intrinsics) are
+  // refused here with a message, never by the loop's invariant checks.
+  if (Status check = loop_options.Check(); !check.ok())
+    return Status(check.code(), session_dir_ + ": the capture loop cannot start: " + check.message());
   std::error_code ec;
   fs::remove_all(loop_options.sfm.workspace_dir, ec);
   if (ec)
@@ -231,7 +247,7 @@ Status SessionLoop::Finish(SessionStore* store) {
     nlohmann::json summary = {{"shots", loop_->NumShots()},
                               {"registered", loop_->NumRegistered()},
                               {"complete", loop_->Complete()},
-                              {"model", loop_->NumRegistered() >= 2 ? nlohmann::json(model_dir) : nlohmann::json(nullptr)}};
+                              {"model", loop_->NumRegistered() >= 2 ? nlohmann::json(EscapeNonUtf8(model_dir)) : nlohmann::json(nullptr)}};
     if (!finished.ok()) summary["error"] = finished.ToString();
     Print(nlohmann::json({{"summary", summary}}).dump());
   } else {

@@ -34,6 +34,9 @@ struct SessionLoopOptions {
   std::string originals_dir;
   // Seconds colmap may run (the final bundle adjustment) before it is stopped.
   double colmap_timeout_s = 600.0;
+  // The runner counts whole milliseconds: a shorter timeout would be none.
+  static constexpr double kMinColmapTimeoutS = 0.001;
+  // Checks what the command line sets, naming each value by its flag.
   Status Check() const;
 };
 
@@ -85,6 +88,9 @@ class SessionLoop {
 
  private:
   void Print(const std::string& line) const;
+  // The loop's options for this session: workspace, colmap timeout, the
+  // header's trusted intrinsics.
+  CaptureLoopOptions LoopOptions(const SessionHeader& header) const;
 
   std::string session_dir_;
   SessionLoopOptions options_;

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <unistd.h>
 
+#include "capture/stats.h"
 #include "ui/cli/bench/guidance_bench.h"
 #include "ui/cli/commands.h"
 #include "ui/session/operator_run.h"
@@ -47,12 +48,6 @@ struct BenchOperatorArgs {
   std::string object = "textured";
   bool ring = true;  // also run the ring baseline
 };
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  return values[values.size() / 2];
-}
 
 // The simulated operator on the real SfM engine, guided and on the ring
 // baseline, for `runs` seeds: shots to completeness, share registered,
@@ -106,16 +101,18 @@ int RunBenchOperator(BenchOperatorArgs args) {
     std::printf("%s: complete %d/%d, mean shots to complete %.1f, registered %.1f%% of %d shots, latency median %.0f ms\n",
                 guided ? "guided" : "ring 10°", completed, args.runs,
                 completed > 0 ? static_cast<double>(shots_to_complete) / completed : 0.0,
-                shots > 0 ? 100.0 * registered / shots : 0.0, shots, Median(latencies));
+                shots > 0 ? 100.0 * registered / shots : 0.0, shots, latencies.empty() ? 0.0 : Median(latencies));
     std::printf("  failed by triage:");
     for (const auto& [k, n] : failed) std::printf(" %s %d", k.c_str(), n);
     std::printf("%s\n  rejected:", failed.empty() ? " none" : "");
     for (const auto& [k, n] : rejected) std::printf(" %s %d", k.c_str(), n);
     std::printf("%s\n", rejected.empty() ? " none" : "");
+    // 0 for no samples, as printed before (Median gives NaN).
+    const double live_median = live_ms.empty() ? 0.0 : Median(live_ms);
     if (tp + fp + fn + tn > 0)
       std::printf("  live pose: median %.0f ms per preview (%.1f Hz); prediction vs SfM: TP %d FP %d FN %d TN %d, "
                   "precision %.3f, recall %.3f; %d moves back on a \"would not register\"\n",
-                  Median(live_ms), 1000.0 / std::max(1.0, Median(live_ms)), tp, fp, fn, tn,
+                  live_median, 1000.0 / std::max(1.0, live_median), tp, fp, fn, tn,
                   tp + fp > 0 ? static_cast<double>(tp) / (tp + fp) : 0.0,
                   tp + fn > 0 ? static_cast<double>(tp) / (tp + fn) : 0.0, moves);
   }

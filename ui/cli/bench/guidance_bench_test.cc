@@ -1,28 +1,16 @@
 // End-to-end test of `viewsphere bench guidance --json`.
-#include <array>
-#include <cstdio>
-#include <memory>
 #include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/e2e_util.h"
+
 namespace {
 
-// Runs `command`, returning its stdout and exit status.
-std::string RunCommand(const std::string& command, int* status) {
-  std::string output;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) {
-    *status = -1;
-    return output;
-  }
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) output.append(buffer.data(), n);
-  *status = pclose(pipe);
-  return output;
-}
+using viewsphere_test::RunResult;
+using viewsphere_test::RunViewsphere;
+using viewsphere_test::WithTimeout;
 
 void ExpectStrategyShape(const nlohmann::json& s, int runs, int max_shots) {
   ASSERT_TRUE(s.is_object());
@@ -49,10 +37,10 @@ void ExpectStrategyShape(const nlohmann::json& s, int runs, int max_shots) {
 }
 
 TEST(BenchGuidanceTest, GuidedCompletesWhereTheRingDoesNot) {
-  int status = 0;
-  const std::string output =
-      RunCommand(std::string(VIEWSPHERE_EXE) + " bench guidance --json --runs 2 --quiet", &status);
-  ASSERT_EQ(status, 0) << output;
+  // Two simulated runs of three strategies; generous for slow machines.
+  const RunResult run = RunViewsphere({"bench", "guidance", "--json", "--runs", "2", "--quiet"}, WithTimeout(240));
+  const std::string& output = run.out;
+  ASSERT_EQ(run.exit_code, 0) << output << run.err;
   // Exactly one JSON object on stdout.
   nlohmann::json j;
   ASSERT_NO_THROW(j = nlohmann::json::parse(output)) << output;
@@ -74,12 +62,14 @@ TEST(BenchGuidanceTest, GuidedCompletesWhereTheRingDoesNot) {
 }
 
 TEST(BenchGuidanceTest, BadOptionsFailWithAMessage) {
-  int status = 0;
-  const std::string output = RunCommand(std::string(VIEWSPHERE_EXE) + " bench guidance --runs 0 2>&1", &status);
-  EXPECT_NE(status, 0);
+  // Refused before any run.
+  const RunResult runs = RunViewsphere({"bench", "guidance", "--runs", "0"}, WithTimeout(60).MergeOutput());
+  const std::string& output = runs.out;
+  EXPECT_NE(runs.exit_code, 0);
   EXPECT_NE(output.find("--runs must be in [1, 1000]"), std::string::npos) << output;
-  const std::string object = RunCommand(std::string(VIEWSPHERE_EXE) + " bench guidance --object cube 2>&1", &status);
-  EXPECT_NE(status, 0);
+  const RunResult cube = RunViewsphere({"bench", "guidance", "--object", "cube"}, WithTimeout(60).MergeOutput());
+  const std::string& object = cube.out;
+  EXPECT_NE(cube.exit_code, 0);
   EXPECT_NE(object.find("unknown --object 'cube'"), std::string::npos) << object;
 }
 
