@@ -65,16 +65,10 @@ StatusOr<FolderSourceOptions> ParseFolderLocation(const std::string& location, s
   for (const UriParam& param : uri->params) {
     const std::string& key = param.key;
     const std::string& value = param.value;
-    if (key == "fps") {
-      StatusOr<double> fps = ParseUriDouble(*uri, param);
-      if (!fps.ok()) return fps.status();
-      options.fps = *fps;
-    } else if (key == "realtime" || key == "loop") {
-      std::optional<bool> b = ParseReplayBool(value);
-      if (!b)
-        return Status(StatusCode::kInvalidArgument, key + "=" + value + " in '" + uri->uri() + "' must be 0 or 1");
-      (key == "loop" ? options.loop : options.real_time) = *b;
-    } else if (key == "manifest") {
+    StatusOr<bool> pacing = ParseReplayPacingParam(*uri, param, &options);
+    if (!pacing.ok()) return pacing.status();
+    if (*pacing) continue;
+    if (key == "manifest") {
       options.manifest = value;
     } else if (key == "max_pixels") {
       StatusOr<int64_t> n = ParseUriInt(*uri, param);

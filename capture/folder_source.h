@@ -48,6 +48,7 @@
 
 #include "capture/frame_queue.h"
 #include "capture/frame_source.h"
+#include "capture/uri.h"
 #include "capture/status.h"
 
 namespace viewsphere {
@@ -70,6 +71,28 @@ struct FolderSourceOptions {
 
 // Parses "1/0/true/false/yes/no/on/off"; nullopt otherwise.
 std::optional<bool> ParseReplayBool(const std::string& text);
+
+// Reads one of the pacing keys folder: and video: share (fps, realtime, loop)
+// into `options` (FolderSourceOptions or VideoSourceOptions); false when
+// `param` is another key, a Status naming the URI when its value is bad.
+template <typename ReplayOptions>
+StatusOr<bool> ParseReplayPacingParam(const UriLocation& uri, const UriParam& param, ReplayOptions* options) {
+  if (param.key == "fps") {
+    StatusOr<double> fps = ParseUriDouble(uri, param);
+    if (!fps.ok()) return fps.status();
+    options->fps = *fps;
+    return true;
+  }
+  if (param.key == "realtime" || param.key == "loop") {
+    std::optional<bool> b = ParseReplayBool(param.value);
+    if (!b)
+      return Status(StatusCode::kInvalidArgument,
+                    param.key + "=" + param.value + " in '" + uri.uri() + "' must be 0 or 1");
+    (param.key == "loop" ? options->loop : options->real_time) = *b;
+    return true;
+  }
+  return false;
+}
 
 // Parses the part of a folder: URI after the scheme ("/path/dir?fps=5&loop=0").
 StatusOr<FolderSourceOptions> ParseFolderLocation(const std::string& location, std::string* dir);

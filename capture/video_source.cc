@@ -33,16 +33,10 @@ StatusOr<VideoSourceOptions> ParseVideoLocation(const std::string& location, std
   for (const UriParam& param : uri->params) {
     const std::string& key = param.key;
     const std::string& value = param.value;
-    if (key == "fps") {
-      StatusOr<double> fps = ParseUriDouble(*uri, param);
-      if (!fps.ok()) return fps.status();
-      options.fps = *fps;
-    } else if (key == "realtime" || key == "loop") {
-      std::optional<bool> b = ParseReplayBool(value);
-      if (!b)
-        return Status(StatusCode::kInvalidArgument, key + "=" + value + " in '" + uri->uri() + "' must be 0 or 1");
-      (key == "loop" ? options.loop : options.real_time) = *b;
-    } else if (key == "api") {
+    StatusOr<bool> pacing = ParseReplayPacingParam(*uri, param, &options);
+    if (!pacing.ok()) return pacing.status();
+    if (*pacing) continue;
+    if (key == "api") {
       options.api = value;
     }
   }

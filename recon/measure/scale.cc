@@ -275,7 +275,10 @@ StatusOr<ScaleEstimate> EstimateScaleFromExif(const SessionModel& session, const
   }
   ScaleEstimate estimate;
   estimate.source = "exif";
-  VS_CHECK(!inliers.empty());  // tiny outlier_sigmas can reject both of two shots
+  if (inliers.empty())  // a tiny outlier_sigmas can reject both of two shots
+    return Status(StatusCode::kInvalidArgument,
+                  "EXIF scale: every shot's scale is an outlier at outlier_sigmas " +
+                      std::to_string(options.outlier_sigmas) + "; use a larger value (default 3)");
   estimate.m_per_unit = Median(inliers);
   estimate.num_samples = static_cast<int>(inliers.size());
   // The median's standard error (~1.25 sigma / sqrt(n)) plus the systematic floor.
