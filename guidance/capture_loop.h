@@ -97,6 +97,16 @@ struct ShotOutcome {
   ObjectFrame frame;
 };
 
+// What the loop says after a shot, copied on the thread that runs the loop so
+// that another thread can show it: CaptureLoop is not thread-safe, and while
+// a ShotWorker processes the next shot the loop's report is changing.
+struct LoopSnapshot {
+  GuidanceReport report;  // frame, faces, verdict, hint
+  int num_registered = 0;
+  bool complete = false;  // CaptureLoop::Complete()
+  bool finished = false;  // CaptureLoop::Finished()
+};
+
 class CaptureLoop {
  public:
   explicit CaptureLoop(CaptureLoopOptions options);
@@ -122,6 +132,8 @@ class CaptureLoop {
   bool Complete() const { return report_.has_frame && report_.verdict.complete; }
   bool Finished() const { return report_.hint.kind == HintKind::kComplete; }
   int NumRegistered() const { return sfm_.NumRegistered(); }
+  // A copy of the above, for another thread.
+  LoopSnapshot Snapshot() const { return {report_, NumRegistered(), Complete(), Finished()}; }
   int NumShots() const { return static_cast<int>(shots_.size()); }
   const IncrementalSfm& sfm() const { return sfm_; }
   const GuidanceState& guidance_state() const { return state_; }

@@ -56,6 +56,7 @@ void ShotWorker::Run() {
     Completion completion;
     completion.shot_id = job.shot_id;
     completion.outcome = loop_->ProcessShot(job.path, job.name);
+    completion.after = loop_->Snapshot();
     if (after_shot_) after_shot_(*loop_, completion);
     {
       std::lock_guard<std::mutex> lock(mutex_);

@@ -20,6 +20,9 @@ class ShotWorker {
   struct Completion {
     int shot_id = 0;  // as submitted (the session's shot id)
     StatusOr<ShotOutcome> outcome = Status(StatusCode::kCancelled, "not processed");
+    // The loop right after this shot, copied on the worker thread: what the
+    // app thread shows instead of reading the loop while it changes.
+    LoopSnapshot after;
   };
   // `after_shot` (may be empty) runs on the worker thread after each shot,
   // while the loop is not changing (e.g. to refresh a live localizer).

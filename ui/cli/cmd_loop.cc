@@ -91,12 +91,16 @@ int RunLoop(CommandContext* context, const LoopRun& run) {
   // made for exactly these two threads).
   LiveLocalizer localizer;
   LiveView live;
+  // Guidance has nothing left to hint (from the worker's last completion; the
+  // loop itself belongs to the worker thread while it runs).
+  bool finished = false;
   const auto live_period = std::chrono::milliseconds(200);  // 5 Hz
 
   auto apply_completions = [&](SessionStore* store) -> Status {
     if (!worker) return Status::Ok();
     for (ShotWorker::Completion& done : worker->Poll()) {
-      VS_RETURN_IF_ERROR(session.Record(store, submitted.at(done.shot_id), done.outcome));
+      VS_RETURN_IF_ERROR(session.Record(store, submitted.at(done.shot_id), done.outcome, done.after));
+      finished = done.after.finished;
       submitted.erase(done.shot_id);
       if (done.outcome.ok()) {
         live.hint = done.outcome->next_hint;
@@ -113,7 +117,7 @@ int RunLoop(CommandContext* context, const LoopRun& run) {
   events.stop_requested = [&] {
     if (StopSignals::Requested()) return true;
     // A live session ends when guidance has nothing left to hint.
-    return !run.synchronous && session.started() && session.loop()->Finished() && (!worker || worker->Pending() == 0);
+    return !run.synchronous && session.started() && finished && (!worker || worker->Pending() == 0);
   };
   if (run.record.keys) {
     keys = std::make_unique<KeyReader>();
@@ -152,6 +156,7 @@ int RunLoop(CommandContext* context, const LoopRun& run) {
     if (!session.started()) {
       VS_RETURN_IF_ERROR(session.Start(store->header()));
       if (run.catch_up) VS_RETURN_IF_ERROR(session.CatchUp(store));
+      finished = session.loop()->Finished();  // no worker yet: the loop is this thread's
       if (!run.synchronous)
         worker = std::make_unique<ShotWorker>(session.loop(), [&localizer](const CaptureLoop& loop, const ShotWorker::Completion&) {
           if (loop.sfm().HasModel()) (void)localizer.Update(loop.sfm());

@@ -164,10 +164,12 @@ std::string SessionLoop::PathOf(const ShotRecord& shot) const {
 
 Status SessionLoop::Process(SessionStore* store, const ShotRecord& shot) {
   VS_CHECK(loop_ != nullptr);
-  return Record(store, shot, loop_->ProcessShot(PathOf(shot), NameOf(shot)));
+  StatusOr<ShotOutcome> outcome = loop_->ProcessShot(PathOf(shot), NameOf(shot));
+  return Record(store, shot, outcome, loop_->Snapshot());
 }
 
-Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& result) {
+Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& result,
+                           const LoopSnapshot& after) {
   ++shots_processed_;
   ShotOutcome outcome;
   if (result.ok()) {
@@ -182,8 +184,8 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
     outcome.file = PathOf(shot);
     outcome.state = ShotState::kFailed;
     outcome.reason = result.status().message();
-    outcome.hint = outcome.next_hint = loop_->hint();
-    outcome.num_registered = loop_->NumRegistered();
+    outcome.hint = outcome.next_hint = after.report.hint;
+    outcome.num_registered = after.num_registered;
   }
   latencies_ms_.push_back(outcome.latency_ms);
   if (outcome.state == ShotState::kFailed)
@@ -213,7 +215,7 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
   line += " (" + Fixed(outcome.latency_ms / 1000.0, 2) + " s)";
   Print(line);
   Print("  " + DescribeHint(outcome.next_hint));
-  Print("  " + DescribeCoverage(loop_->report(), options_.loop.guidance.hints));
+  Print("  " + DescribeCoverage(after.report, options_.loop.guidance.hints));
   return Status::Ok();
 }
 

@@ -66,8 +66,11 @@ class SessionLoop {
   // and prints the outcome. Unreadable shots are failed outcomes; engine
   // errors are returned.
   Status Process(SessionStore* store, const ShotRecord& shot);
-  // Records an outcome computed elsewhere (ShotWorker) and prints it.
-  Status Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome);
+  // Records an outcome computed elsewhere (ShotWorker) and prints it; `after`
+  // is the loop as it was right after that shot (ShotWorker::Completion), so
+  // this never reads the loop the worker may be changing.
+  Status Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome,
+                const LoopSnapshot& after);
 
   // Re-processes every acknowledged shot of `store` (resume), in order.
   Status CatchUp(SessionStore* store);
