@@ -104,7 +104,8 @@ Status SessionLoopOptions::Check() const {
   // The values a command line sets are named by their flags; the rest of the
   // loop's options are checked with the workspace in place (SessionLoop::Start).
   if (!(colmap_timeout_s >= kMinColmapTimeoutS) || !std::isfinite(colmap_timeout_s))
-    return Status(StatusCode::kInvalidArgument, "--colmap-timeout must be a number of seconds >= 0.001 (default 600)");
+    return Status(StatusCode::kInvalidArgument, "--colmap-timeout must be a number of seconds >= " +
+                                                    Fixed(kMinColmapTimeoutS, 3) + " (default 600)");
   if (loop.sfm.global_ba_every < 0)
     return Status(StatusCode::kInvalidArgument,
                   "--global-ba-every must be >= 0 (registrations between global bundle adjustments; 0 = never)");
