@@ -18,6 +18,8 @@ option(VIEWSPHERE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSan
 option(VIEWSPHERE_TSAN "Build with ThreadSanitizer (not together with VIEWSPHERE_SANITIZE)" OFF)
 option(VIEWSPHERE_BUILD_TESTS "Build the test suite" ON)
 option(VIEWSPHERE_BUILD_BENCH "Build the benchmarks" ON)
+# libFuzzer harnesses of tests/fuzz (clang only; build just those targets).
+option(VIEWSPHERE_FUZZ "Build the libraries for libFuzzer (ASan + UBSan) and the fuzz harnesses as fuzzers" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(VIEWSPHERE_SANITIZE AND VIEWSPHERE_TSAN)
@@ -30,6 +32,24 @@ endif()
 if(VIEWSPHERE_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
+endif()
+# Sanitized code runs several times slower: test timeouts scale with it.
+if(VIEWSPHERE_SANITIZE OR VIEWSPHERE_TSAN)
+  set(VIEWSPHERE_TEST_TIMEOUT_FACTOR 6)
+else()
+  set(VIEWSPHERE_TEST_TIMEOUT_FACTOR 1)
+endif()
+if(VIEWSPHERE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "VIEWSPHERE_FUZZ needs clang (libFuzzer): configure with CC=clang-14 CXX=clang++-14")
+  endif()
+  if(VIEWSPHERE_SANITIZE OR VIEWSPHERE_TSAN)
+    message(FATAL_ERROR "VIEWSPHERE_FUZZ brings its own sanitizers: use a build folder of its own")
+  endif()
+  # Every library gets coverage and sanitizer instrumentation; only the
+  # harnesses link libFuzzer's main (tests/fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 find_package(PkgConfig REQUIRED)
@@ -64,6 +84,9 @@ function(viewsphere_add_test name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
+  if(VIEWSPHERE_TSAN)
+    target_link_libraries(${name} PRIVATE viewsphere_tsan_serial_opencv)
+  endif()
   target_compile_definitions(${name} PRIVATE
     VIEWSPHERE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     VIEWSPHERE_BINARY_DIR="${PROJECT_BINARY_DIR}"
@@ -71,6 +94,7 @@ function(viewsphere_add_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${VIEWSPHERE_TEST_TIMEOUT_FACTOR}")
   if(ARG_CLI)
     add_dependencies(${name} viewsphere)
   endif()
@@ -78,11 +102,21 @@ function(viewsphere_add_test name)
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
 endfunction()
 
+if(VIEWSPHERE_TSAN)
+  # OpenCV's parallel_for_ runs on TBB workers TSan cannot see synchronise (libtbb is not
+  # instrumented): under TSan every test and viewsphere run OpenCV on the calling thread.
+  add_library(viewsphere_tsan_serial_opencv OBJECT tests/sanitizers/opencv_serial.cc)
+  target_link_libraries(viewsphere_tsan_serial_opencv PUBLIC opencv_core)
+endif()
+
 add_subdirectory(capture)
 add_subdirectory(fixtures)
 add_subdirectory(recon)
 add_subdirectory(guidance)
 add_subdirectory(ui)
+if(VIEWSPHERE_TSAN)
+  target_link_libraries(viewsphere PRIVATE viewsphere_tsan_serial_opencv)
+endif()
 add_subdirectory(tests)
 if(VIEWSPHERE_BUILD_BENCH)
   add_subdirectory(bench)

@@ -2,6 +2,14 @@
 // file write + fsync + rename + directory fsync + journal append + fsync.
 //
 //   bench_session [--image FILE] [--dir PARENT] [--saves N] [--quality Q]
+//   bench_session --open 50,500 [--image FILE] [--dir PARENT] [--keep]
+//
+// --open: time to read back sessions of that many shots: VerifySession and
+// SessionStore::Open (what `resume`, `session info` and every post-SfM
+// command start with), with each shot's JPEG structure, size and checksum
+// checked (the default) and with every shot decoded as well (the previous
+// behaviour, SessionVerifyOptions::decode_shots). --keep leaves the sessions
+// in PARENT (their paths are printed) to time the executable on them.
 //
 // FILE defaults to the first image of ../shared/datasets/openmvg_sceaux_castle
 // (resized to 1920x1080), else a synthetic textured frame. PARENT is where the
@@ -84,19 +92,119 @@ cv::Mat SyntheticFrame() {
 
 }  // namespace
 
+// Median wall time of `runs` calls of `body`, ms.
+template <typename F>
+double MedianMs(int runs, F body) {
+  std::vector<double> ms;
+  for (int r = 0; r < runs; ++r) {
+    const Clock::time_point t0 = Clock::now();
+    body();
+    ms.push_back(Ms(Clock::now() - t0));
+  }
+  return viewsphere::Median(ms);
+}
+
+// bench_session --open: read-back time of sessions of `counts` shots.
+int BenchOpen(const cv::Mat& frame, const std::string& parent, const std::vector<int>& counts, int quality,
+              bool keep) {
+  std::string dir_template = parent + "/bench_session_open_XXXXXX";
+  if (!::mkdtemp(dir_template.data())) {
+    std::fprintf(stderr, "bench_session: cannot make a temporary folder in %s\n", parent.c_str());
+    return 1;
+  }
+  std::printf("session read-back, %dx%d shots at JPEG quality %d, in %s (page cache warm; median of 5)\n",
+              frame.cols, frame.rows, quality, dir_template.c_str());
+  std::printf("%6s %9s  %-34s %-34s\n", "shots", "MiB", "VerifySession ms (check / +decode)",
+              "SessionStore::Open ms (check / +decode)");
+  for (int count : counts) {
+    const std::string dir = dir_template + "/s" + std::to_string(count);
+    SessionStoreOptions options;
+    options.jpeg_quality = quality;
+    options.checkpoint_every = 100;
+    {
+      auto store = SessionStore::Create(dir, SessionHeader(), options);
+      if (!store.ok()) {
+        std::fprintf(stderr, "bench_session: %s\n", store.status().ToString().c_str());
+        return 1;
+      }
+      for (int i = 0; i < count; ++i) {
+        ShotInput in;
+        in.image = frame.clone();
+        cv::putText(in.image, std::to_string(i), {40, 80}, cv::FONT_HERSHEY_SIMPLEX, 2.0, cv::Scalar(255, 255, 255), 3);
+        if (viewsphere::Status added = (*store)->AddShot(in); !added.ok()) {
+          std::fprintf(stderr, "bench_session: %s\n", added.ToString().c_str());
+          return 1;
+        }
+      }
+      if (!(*store)->Close().ok()) return 1;
+    }
+    uint64_t bytes = 0;
+    for (const viewsphere::ShotRecord& shot : viewsphere::VerifySession(dir).shots) bytes += shot.bytes;
+    viewsphere::SessionVerifyOptions check, decode;
+    decode.decode_shots = true;
+    bool ok = true;
+    const auto verify = [&](const viewsphere::SessionVerifyOptions& v) {
+      ok = ok && viewsphere::VerifySession(dir, v).status().ok();
+    };
+    // Closing checkpoints (a manifest write); it is not part of opening.
+    const auto open_ms = [&](const viewsphere::SessionVerifyOptions& v) {
+      std::vector<double> ms;
+      for (int r = 0; r < 5; ++r) {
+        SessionStoreOptions o;
+        o.verify = v;
+        const Clock::time_point t0 = Clock::now();
+        auto store = SessionStore::Open(dir, o);
+        ms.push_back(Ms(Clock::now() - t0));
+        ok = ok && store.ok() && static_cast<int>((*store)->shots().size()) == count;
+      }
+      return viewsphere::Median(ms);
+    };
+    const double verify_check = MedianMs(5, [&] { verify(check); });
+    const double verify_decode = MedianMs(5, [&] { verify(decode); });
+    const double open_check = open_ms(check);
+    const double open_decode = open_ms(decode);
+    if (!ok) {
+      std::fprintf(stderr, "bench_session: reading %s back failed\n", dir.c_str());
+      return 1;
+    }
+    std::printf("%6d %9.1f  %9.1f / %-22.1f %9.1f / %-22.1f\n", count, static_cast<double>(bytes) / (1 << 20),
+                verify_check, verify_decode, open_check, open_decode);
+    if (keep) std::printf("  kept: %s\n", dir.c_str());
+  }
+  if (!keep) std::filesystem::remove_all(dir_template);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   std::string image_path = DefaultImage();
   std::string parent = "/tmp";
   int saves = 30;
   int quality = 95;
+  std::vector<int> open_counts;
+  bool keep = false;
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--keep") {
+      keep = true;
+      for (int j = i; j + 1 < argc; ++j) argv[j] = argv[j + 1];
+      --argc;
+      break;
+    }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string arg = argv[i];
-    if (arg == "--image") image_path = argv[i + 1];
+    if (arg == "--open") {
+      std::string list = argv[i + 1];
+      for (size_t pos = 0; pos < list.size();) {
+        const size_t comma = std::min(list.find(',', pos), list.size());
+        open_counts.push_back(std::max(1, std::atoi(list.substr(pos, comma - pos).c_str())));
+        pos = comma + 1;
+      }
+    } else if (arg == "--image") image_path = argv[i + 1];
     else if (arg == "--dir") parent = argv[i + 1];
     else if (arg == "--saves") saves = std::max(1, std::atoi(argv[i + 1]));
     else if (arg == "--quality") quality = std::atoi(argv[i + 1]);
     else {
-      std::fprintf(stderr, "usage: bench_session [--image FILE] [--dir PARENT] [--saves N] [--quality Q]\n");
+      std::fprintf(stderr, "usage: bench_session [--image FILE] [--dir PARENT] [--saves N] [--quality Q]\n"
+                           "       bench_session --open 50,500 [--image FILE] [--dir PARENT] [--keep]\n");
       return 2;
     }
   }
@@ -111,6 +219,7 @@ int main(int argc, char** argv) {
   } else {
     frame = SyntheticFrame();
   }
+  if (!open_counts.empty()) return BenchOpen(frame, parent, open_counts, quality, keep);
 
   std::string dir_template = parent + "/bench_session_XXXXXX";
   if (!::mkdtemp(dir_template.data())) {

@@ -5,8 +5,15 @@
 // with the same intrinsics, and optionally the per-call cost of the pure
 // COLMAP command-line path for a few shots (--cli-steps).
 //
-//   bench_sfm [--dataset temple|snowmiku|synthetic|both] [--limit N] [--skip-baseline]
-//             [--cli-steps N] [--loop] [--naive-at N,N,...] [--workdir DIR] [--verbose]
+//   bench_sfm [--dataset temple|snowmiku|synthetic|both|lund_door|sceaux|kermit|five] [--limit N]
+//             [--skip-baseline] [--cli-steps N] [--loop] [--naive-at N,N,...] [--orders]
+//             [--workdir DIR] [--verbose]
+//
+// --orders (issue 11): each dataset in three orders (as recorded, every
+// second file removed, shuffled with seed 11) through the capture loop's
+// replay path, one table row each, next to COLMAP's exhaustive pipeline on
+// the same images (COLMAP runs once per image set: its result does not
+// depend on the order). "five" = temple, snowmiku, lund_door, sceaux, kermit.
 //
 // --loop runs the shots through the guided capture loop (guidance/capture_loop.h:
 // capped pair selection, examinations, triage, hints; the replay settings)
@@ -28,6 +35,7 @@
 #include <fstream>
 #include <numeric>
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -59,6 +67,8 @@ struct Dataset {
   CameraIntrinsics intrinsics;
   std::map<std::string, Rigid3d> reference;  // reference poses by name
   bool match_all_registered = true;          // pair policy, see PartnersFor
+  // false: no known intrinsics (engine: EXIF prior refined; COLMAP: EXIF prior, refined).
+  bool intrinsics_known = true;
   std::vector<std::string> cli_order;        // order of the --cli-steps run (neighbours follow each other)
 };
 
@@ -171,6 +181,85 @@ StatusOr<Dataset> LoadSynthetic(const std::string& workdir, int limit) {
   return d;
 }
 
+// lund_door: 12 portrait DSLR shots, reference poses and intrinsics from its COLMAP text model.
+StatusOr<Dataset> LoadLundDoor(const std::string& root) {
+  Dataset d;
+  d.label = "lund_door";
+  d.image_dir = root + "/lund_door/images";
+  StatusOr<SparseModel> model = ReadSparseModel(root + "/lund_door/colmap_ground_truth");
+  if (!model.ok()) return model.status();
+  d.reference = ModelPoses(*model);
+  for (const auto& [name, pose] : d.reference) d.images.push_back(name);
+  if (model->cameras.empty()) return Status(StatusCode::kCorrupt, "lund_door: the reference model has no camera");
+  d.intrinsics = model->cameras.begin()->second.intrinsics;
+  d.intrinsics.source = "calibration";
+  d.match_all_registered = true;
+  d.cli_order = d.images;
+  return d;
+}
+
+// openmvg_sceaux_castle: 11 shots of 2832x2128 with K.txt; no reference poses.
+StatusOr<Dataset> LoadSceaux(const std::string& root) {
+  Dataset d;
+  d.label = "openmvg_sceaux_castle";
+  d.image_dir = root + "/openmvg_sceaux_castle/images";
+  std::error_code ec;
+  for (const fs::directory_entry& entry : fs::directory_iterator(d.image_dir, ec))
+    if (entry.path().extension() == ".JPG") d.images.push_back(entry.path().filename().string());
+  if (ec || d.images.empty()) return Status(StatusCode::kNotFound, "no images in " + d.image_dir);
+  std::sort(d.images.begin(), d.images.end());
+  std::ifstream k(d.image_dir + "/K.txt");
+  double K[9];
+  for (double& v : K)
+    if (!(k >> v)) return Status(StatusCode::kCorrupt, d.image_dir + "/K.txt: expected 9 numbers");
+  d.intrinsics.model = "PINHOLE";
+  d.intrinsics.width = 2832;
+  d.intrinsics.height = 2128;
+  d.intrinsics.params = {K[0], K[4], K[2], K[5]};
+  d.intrinsics.source = "calibration";
+  d.match_all_registered = true;
+  d.cli_order = d.images;
+  return d;
+}
+
+// bundler_kermit: 11 shots, EXIF focal only; reference poses from Bundler's
+// bundle.out (cameras in file-name order; f = 0 marks an unregistered one;
+// Bundler's camera looks down -z with y up: flip y and z for COLMAP's).
+StatusOr<Dataset> LoadKermit(const std::string& root) {
+  Dataset d;
+  d.label = "bundler_kermit";
+  d.image_dir = root + "/bundler_kermit";
+  for (int i = 0; i <= 10; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "kermit%03d.jpg", i);
+    d.images.push_back(name);
+  }
+  const std::string path = d.image_dir + "/results.example/bundle.out";
+  std::ifstream in(path);
+  std::string header;
+  std::getline(in, header);
+  int num_cameras = 0, num_points = 0;
+  if (!(in >> num_cameras >> num_points) || num_cameras != static_cast<int>(d.images.size()))
+    return Status(StatusCode::kCorrupt, path + ": expected 11 cameras");
+  for (int c = 0; c < num_cameras; ++c) {
+    double f, k1, k2;
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    if (!(in >> f >> k1 >> k2)) return Status(StatusCode::kCorrupt, path + ": camera " + std::to_string(c));
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 3; ++col) in >> R(r, col);
+    in >> t.x() >> t.y() >> t.z();
+    if (!in) return Status(StatusCode::kCorrupt, path + ": camera " + std::to_string(c));
+    if (f == 0.0) continue;
+    const Eigen::Matrix3d flip = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    d.reference[d.images[c]] = Rigid3d(Eigen::Quaterniond(flip * R), flip * t);
+  }
+  d.intrinsics_known = false;
+  d.match_all_registered = true;
+  d.cli_order = d.images;
+  return d;
+}
+
 // Registered shots matched per round beyond the previous ones (see PartnersFor).
 constexpr int kMaxNearPartners = 3;
 
@@ -216,7 +305,7 @@ struct EngineRun {
 StatusOr<EngineRun> RunEngine(const Dataset& dataset, const std::string& workspace, bool verbose) {
   IncrementalSfmOptions options;
   options.workspace_dir = workspace;
-  options.known_intrinsics = dataset.intrinsics;
+  if (dataset.intrinsics_known) options.known_intrinsics = dataset.intrinsics;
   if (verbose) options.on_progress = [](const std::string& line) { std::printf("    %s\n", line.c_str()); };
   IncrementalSfm sfm(options);
   VS_RETURN_IF_ERROR(sfm.Begin());
@@ -289,9 +378,10 @@ StatusOr<EngineRun> RunCaptureLoop(const Dataset& dataset, const std::string& wo
   CaptureLoopOptions options;
   if (certainty_max_points >= 0) options.guidance.certainty.max_points = certainty_max_points;
   options.sfm.workspace_dir = workspace;
-  options.sfm.known_intrinsics = dataset.intrinsics;
+  if (dataset.intrinsics_known) options.sfm.known_intrinsics = dataset.intrinsics;
   options.hints_followed = false;
   options.retry_failed_at_finish = true;
+  options.retry_failed_after_registration = true;
   // As `viewsphere replay` does: COLMAP's bundle_adjuster refines the final model (timed as the final BA).
   options.final_colmap_adjust = true;
   options.guidance.examination.reject_off_hint = false;
@@ -392,7 +482,7 @@ StatusOr<BaselineRun> RunColmapBaseline(const Dataset& dataset, const std::strin
   extraction.database_path = database;
   extraction.image_path = dataset.image_dir;
   extraction.image_list_path = list;
-  extraction.camera = dataset.intrinsics;
+  if (dataset.intrinsics_known) extraction.camera = dataset.intrinsics;
   StatusOr<ColmapRunResult> r = runner.Run(FeatureExtractorArgs(extraction));
   if (!r.ok()) return r.status();
   run.extraction_s = r->wall_s;
@@ -403,7 +493,7 @@ StatusOr<BaselineRun> RunColmapBaseline(const Dataset& dataset, const std::strin
   run.matching_s = r->wall_s;
   r = runner.Run(Concat({"mapper", "--database_path", database, "--image_path", dataset.image_dir, "--output_path",
                          workspace + "/sparse"},
-                        FixedIntrinsicsArgs("Mapper.ba_")));
+                        dataset.intrinsics_known ? FixedIntrinsicsArgs("Mapper.ba_") : std::vector<std::string>{}));
   if (!r.ok()) return r.status();
   run.mapping_s = r->wall_s;
   StatusOr<SparseModel> model = LargestModel(workspace + "/sparse");
@@ -523,6 +613,62 @@ void PrintEngine(const Dataset& dataset, const EngineRun& run) {
                 run.errors->median_rotation_deg, run.errors->max_rotation_deg, run.errors->num_compared);
 }
 
+// Issue 11, benchmark 1: the dataset as recorded, with every second file
+// removed and shuffled (seed 11), each through the capture loop's replay
+// path, next to COLMAP's exhaustive pipeline on the same images.
+int RunOrders(const std::vector<Dataset>& datasets, const std::string& workdir, bool skip_baseline, bool verbose,
+              int certainty_max_points) {
+  int exit_code = 0;
+  std::printf("| dataset | order | images | engine registered | engine median rot. error | COLMAP registered | "
+              "COLMAP median rot. error | engine s | COLMAP s |\n|---|---|---|---|---|---|---|---|---|\n");
+  auto rotation = [](const std::optional<PoseErrors>& errors) {
+    char text[32] = "n/a (no reference)";
+    if (errors && errors->num_compared >= 3) std::snprintf(text, sizeof(text), "%.3f°", errors->median_rotation_deg);
+    return std::string(text);
+  };
+  for (const Dataset& dataset : datasets) {
+    Dataset half = dataset;
+    half.images.clear();
+    for (size_t i = 0; i < dataset.images.size(); i += 2) half.images.push_back(dataset.images[i]);
+    Dataset shuffled = dataset;
+    std::mt19937 rng(11);
+    std::shuffle(shuffled.images.begin(), shuffled.images.end(), rng);
+    std::optional<BaselineRun> colmap_all, colmap_half;
+    const std::string base = workdir + "/" + dataset.label;
+    for (const auto& [order, variant] : std::vector<std::pair<std::string, const Dataset*>>{
+             {"as recorded", &dataset}, {"every 2nd removed", &half}, {"shuffled (seed 11)", &shuffled}}) {
+      const std::string tag = order.substr(0, order.find(' '));
+      StatusOr<EngineRun> run = RunCaptureLoop(*variant, base + "/loop_" + tag, verbose, certainty_max_points);
+      if (!run.ok()) {
+        std::fprintf(stderr, "bench_sfm: %s (%s): %s\n", dataset.label.c_str(), order.c_str(),
+                     run.status().ToString().c_str());
+        exit_code = 1;
+        continue;
+      }
+      // COLMAP's exhaustive result does not depend on the order: once per image set.
+      std::optional<BaselineRun>& colmap = variant == &half ? colmap_half : colmap_all;
+      if (!skip_baseline && !colmap) {
+        StatusOr<BaselineRun> baseline = RunColmapBaseline(*variant, base + "/colmap_" + tag);
+        if (baseline.ok()) {
+          colmap = *baseline;
+        } else {
+          std::fprintf(stderr, "bench_sfm: COLMAP on %s (%s): %s\n", dataset.label.c_str(), order.c_str(),
+                       baseline.status().ToString().c_str());
+          exit_code = 1;
+        }
+      }
+      std::printf("| %s | %s | %zu | %d | %s | %s | %s | %.1f | %s |\n", dataset.label.c_str(), order.c_str(),
+                  variant->images.size(), run->registered, rotation(run->errors).c_str(),
+                  colmap ? std::to_string(colmap->registered).c_str() : "-",
+                  colmap ? rotation(colmap->errors).c_str() : "-", run->total_s,
+                  colmap ? std::to_string(static_cast<int>(colmap->extraction_s + colmap->matching_s +
+                                                           colmap->mapping_s + 0.5)).c_str()
+                         : "-");
+    }
+  }
+  return exit_code;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -538,8 +684,14 @@ int main(int argc, char** argv) {
   bool through_loop = false;
   std::vector<int> naive_at;
   int certainty_max_points = -1;
-  app.add_option("--dataset", dataset_name, "temple, snowmiku, synthetic or both (temple and snowmiku)")
-      ->check(CLI::IsMember({"temple", "snowmiku", "synthetic", "both"}));
+  bool orders = false;
+  app.add_option("--dataset", dataset_name,
+                 "temple, snowmiku, synthetic, both (temple and snowmiku), lund_door, sceaux, kermit, or five "
+                 "(temple, snowmiku, lund_door, sceaux, kermit)")
+      ->check(CLI::IsMember({"temple", "snowmiku", "synthetic", "both", "lund_door", "sceaux", "kermit", "five"}));
+  app.add_flag("--orders", orders,
+               "each dataset as recorded, with every second file removed and shuffled, through the loop's replay "
+               "path, next to COLMAP exhaustive (issue 11 benchmark 1)");
   app.add_flag("--loop", through_loop, "run the shots through the guided capture loop (latency shutter -> new hint)");
   app.add_option("--naive-at", naive_at, "time COLMAP's exhaustive pipeline re-run on the first N shots, for each N")
       ->delimiter(',');
@@ -567,7 +719,8 @@ int main(int argc, char** argv) {
     remove_workdir = true;
   }
   std::vector<Dataset> datasets;
-  if (dataset_name == "temple" || dataset_name == "both") {
+  const bool five = dataset_name == "five";
+  if (dataset_name == "temple" || dataset_name == "both" || five) {
     StatusOr<Dataset> d = LoadTemple(datasets_root);
     if (!d.ok()) {
       std::fprintf(stderr, "bench_sfm: %s\n", d.status().ToString().c_str());
@@ -575,8 +728,18 @@ int main(int argc, char** argv) {
     }
     datasets.push_back(*d);
   }
-  if (dataset_name == "snowmiku" || dataset_name == "both") {
+  if (dataset_name == "snowmiku" || dataset_name == "both" || five) {
     StatusOr<Dataset> d = LoadSnowmiku(datasets_root, limit);
+    if (!d.ok()) {
+      std::fprintf(stderr, "bench_sfm: %s\n", d.status().ToString().c_str());
+      return 1;
+    }
+    datasets.push_back(*d);
+  }
+  for (const auto& [key, loader] : std::vector<std::pair<std::string, StatusOr<Dataset> (*)(const std::string&)>>{
+           {"lund_door", LoadLundDoor}, {"sceaux", LoadSceaux}, {"kermit", LoadKermit}}) {
+    if (dataset_name != key && !five) continue;
+    StatusOr<Dataset> d = loader(datasets_root);
     if (!d.ok()) {
       std::fprintf(stderr, "bench_sfm: %s\n", d.status().ToString().c_str());
       return 1;
@@ -593,6 +756,12 @@ int main(int argc, char** argv) {
   }
   std::printf("bench_sfm: %ld cores online, load average %s, scratch %s\n", ::sysconf(_SC_NPROCESSORS_ONLN),
               LoadAverage().c_str(), workdir.c_str());
+  if (orders) {
+    const int code = RunOrders(datasets, workdir, skip_baseline, verbose, certainty_max_points);
+    std::error_code ec;
+    if (remove_workdir) fs::remove_all(workdir, ec);
+    return code;
+  }
   int exit_code = 0;
   for (const Dataset& dataset : datasets) {
     std::printf("%s: %zu shots, %s %s\n", dataset.label.c_str(), dataset.images.size(),

@@ -28,7 +28,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/intrinsics.cmake)
 viewsphere_add_test(capture_core_test
   SOURCES frame_source_test.cc frame_queue_test.cc exif_test.cc stats_test.cc
     uri_test.cc image_header_test.cc
-  LIBS viewsphere_capture)
+  LIBS viewsphere_capture PkgConfig::EXIV2)
 # Allocator settings in a process of their own (they are process-wide).
 viewsphere_add_test(memory_test
   SOURCES memory_test.cc

@@ -1,7 +1,10 @@
 #include "capture/exif.h"
 
 #include <cstdio>
+#include <exiv2/exiv2.hpp>
 #include <fstream>
+#include <iterator>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -72,6 +75,46 @@ TEST(ExifTest, NonImageFileIsCorruptAndNamed) {
   EXPECT_EQ(out.status().code(), StatusCode::kCorrupt);
   EXPECT_NE(out.status().message().find("not_an_image.jpg"), std::string::npos);
   std::remove(path.c_str());
+}
+
+// Issue 13 item 5: a JPEG whose Canon maker note makes Exiv2 0.27 throw
+// std::out_of_range, which is no Exiv2::AnyError (written by
+// tests/fuzz/make_seeds.cc, which explains the bytes).
+const char kOutOfRangeJpeg[] =
+    VIEWSPHERE_SOURCE_DIR "/fixtures/fuzz/exif/regressions/exiv2_canon_afinfo_out_of_range.jpg";
+
+std::vector<uint8_t> ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  EXPECT_TRUE(in.good()) << "cannot read " << path;
+  return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST(ExifTest, TheOutOfRangeFixtureMakesExiv2ThrowAStdException) {
+  const std::vector<uint8_t> jpeg = ReadBytes(kOutOfRangeJpeg);
+  ASSERT_FALSE(jpeg.empty());
+  std::string thrown = "nothing";
+  try {
+    Exiv2::Image::AutoPtr image = Exiv2::ImageFactory::open(jpeg.data(), static_cast<long>(jpeg.size()));
+    image->readMetadata();
+  } catch (const Exiv2::AnyError& e) {
+    thrown = std::string("Exiv2::AnyError: ") + e.what();
+  } catch (const std::out_of_range& e) {
+    thrown = "std::out_of_range";
+  }
+  EXPECT_EQ(thrown, "std::out_of_range");
+}
+
+TEST(ExifTest, AStdExceptionInsideExiv2IsACorruptFileNamed) {
+  StatusOr<ExifInfo> from_buffer = ReadExifFromBuffer(ReadBytes(kOutOfRangeJpeg), "hostile.jpg");
+  ASSERT_FALSE(from_buffer.ok());
+  EXPECT_EQ(from_buffer.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(from_buffer.status().message().find("cannot read EXIF of hostile.jpg"), std::string::npos)
+      << from_buffer.status().message();
+  StatusOr<ExifInfo> from_file = ReadExif(kOutOfRangeJpeg);
+  ASSERT_FALSE(from_file.ok());
+  EXPECT_EQ(from_file.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(from_file.status().message().find("exiv2_canon_afinfo_out_of_range.jpg"), std::string::npos)
+      << from_file.status().message();
 }
 
 }  // namespace

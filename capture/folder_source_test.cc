@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <thread>
 
 #include <opencv2/imgcodecs.hpp>
@@ -379,6 +380,51 @@ TEST_F(FolderSourceTest, BadFilesAreReportedAndTheStreamContinues) {
   EXPECT_EQ(source->Next(&frame, milliseconds(5000)).code(), StatusCode::kEndOfStream);
   EXPECT_EQ(source->Stats().errors, 6u);
   EXPECT_EQ(source->Stats().delivered, 3u);
+}
+
+// Issue 13 item 5: EXIF that makes Exiv2 throw a std::exception (not an
+// Exiv2::AnyError) costs that file its EXIF, never the replay: the frame's
+// pixels are delivered without EXIF, the error naming the file is in its
+// metadata, and the files after it replay.
+TEST_F(FolderSourceTest, ExifThatMakesExiv2ThrowCostsOnlyThatFilesExif) {
+  std::ifstream in(VIEWSPHERE_SOURCE_DIR "/fixtures/fuzz/exif/regressions/exiv2_canon_afinfo_out_of_range.jpg",
+                   std::ios::binary);
+  const std::vector<uint8_t> hostile((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Its APP1 (EXIF) segment follows SOI; moved into a frame of the folder's size.
+  ASSERT_GT(hostile.size(), 6u);
+  ASSERT_EQ(hostile[2], 0xFF);
+  ASSERT_EQ(hostile[3], 0xE1);
+  const size_t app1_bytes = 2 + ((size_t{hostile[4]} << 8) | hostile[5]);
+  ASSERT_LE(2 + app1_bytes, hostile.size());
+  std::vector<uint8_t> jpeg = Encode(".jpg", TestImage(2));
+  jpeg.insert(jpeg.begin() + 2, hostile.begin() + 2, hostile.begin() + 2 + static_cast<std::ptrdiff_t>(app1_bytes));
+  ASSERT_FALSE(ReadExifFromBuffer(jpeg, "frame_02.jpg").ok());
+  Write("frame_01.jpg", TestImage(1));
+  WriteBytes("frame_02.jpg", jpeg);
+  Write("frame_03.jpg", TestImage(3));
+
+  std::unique_ptr<FrameSource> source = Start();
+  ASSERT_TRUE(source);
+  for (const char* name : {"frame_01.jpg", "frame_02.jpg", "frame_03.jpg"}) {
+    Frame frame;
+    const Status status = source->Next(&frame, milliseconds(5000));
+    ASSERT_TRUE(status.ok()) << name << ": " << status.ToString();
+    EXPECT_EQ(frame.source_name, name);
+    EXPECT_EQ(frame.image.size(), cv::Size(64, 48));
+    EXPECT_FALSE(frame.exif.has_value());
+    const auto error = frame.metadata.find("exif_error");
+    if (std::string(name) == "frame_02.jpg") {
+      ASSERT_NE(error, frame.metadata.end());
+      EXPECT_NE(error->second.find("cannot read EXIF of"), std::string::npos) << error->second;
+      EXPECT_NE(error->second.find("frame_02.jpg"), std::string::npos) << error->second;
+    } else {
+      EXPECT_EQ(error, frame.metadata.end());
+    }
+  }
+  Frame frame;
+  EXPECT_EQ(source->Next(&frame, milliseconds(5000)).code(), StatusCode::kEndOfStream);
+  EXPECT_EQ(source->Stats().delivered, 3u);
+  EXPECT_EQ(source->Stats().errors, 0u);
 }
 
 TEST_F(FolderSourceTest, OversizedFileIsRefusedUnread) {

@@ -1,5 +1,7 @@
 #include "capture/intrinsics.h"
 
+#include "capture/durable_file.h"
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -443,26 +445,16 @@ Status SaveCalibration(const std::string& path, const Calibration& calibration) 
   j["source"] = calibration.intrinsics.source;
   j["rms_reprojection_px"] = calibration.rms_reprojection_px;
   j["num_views"] = calibration.num_views;
-  // Write beside the target and rename, so an old file survives a failed write.
-  const std::string tmp = path + ".tmp";
-  {
+  // Written beside the target and renamed, so an old file survives a failed write.
+  return WriteFileDurably(path, [&j, &path](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return Status(StatusCode::kIoError, "cannot write calibration file " + tmp + ": check the folder exists and is writable");
+    if (!out)
+      return Status(StatusCode::kIoError,
+                    "cannot write calibration file " + path + ": check the folder exists and is writable");
     out << j.dump(2) << "\n";
-    out.flush();
-    if (!out) {
-      std::error_code ignored;
-      std::filesystem::remove(tmp, ignored);
-      return Status(StatusCode::kIoError, "failed writing calibration file " + tmp + " (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    return Status(StatusCode::kIoError, "cannot replace calibration file " + path + ": " + ec.message());
-  }
-  return Status::Ok();
+    if (!out.flush()) return Status(StatusCode::kIoError, "failed writing calibration file " + path + " (disk full?)");
+    return Status::Ok();
+  });
 }
 
 StatusOr<Calibration> LoadCalibration(const std::string& path) {

@@ -152,6 +152,18 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     summary.status = status;
     return summary;
   };
+  // An unreadable replayed file: warned about and listed up to
+  // kMaxBadInputMessages, counted always (a looping replay repeats them).
+  const auto note_bad_input = [&summary, &warn](const std::string& warning, const std::string& message) {
+    ++summary.bad_input_count;
+    if (summary.bad_input_count <= kMaxBadInputMessages) {
+      warn("viewsphere: " + warning);
+      summary.bad_inputs.push_back(message);
+    }
+    if (summary.bad_input_count == kMaxBadInputMessages + 1)
+      warn("viewsphere: more than " + std::to_string(kMaxBadInputMessages) +
+           " unreadable input files; further ones are counted, not listed");
+  };
 
   if (Status check = options.Check(); !check.ok()) return fail(check);
   if (options.keys && !events.poll_key)
@@ -259,8 +271,11 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     if (next.code() == StatusCode::kEndOfStream) break;
     if (!next.ok()) {
       if (source->state() == SourceState::kStreaming && RecoverableFrameError(next)) {
-        warn("viewsphere: " + EscapeNonUtf8(next.ToString()));
-        if (replay) summary.bad_inputs.push_back(EscapeNonUtf8(next.message()));
+        if (replay) {
+          note_bad_input(EscapeNonUtf8(next.ToString()), EscapeNonUtf8(next.message()));
+        } else {
+          warn("viewsphere: " + EscapeNonUtf8(next.ToString()));
+        }
         continue;
       }
       end_status = next;
@@ -365,8 +380,11 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
                                   "' was skipped: its name is not valid UTF-8 (\\xNN marks the bytes that are not), "
                                   "and the session's JSON files hold only UTF-8 text; rename it to a UTF-8 name (e.g. "
                                   "with convmv) and continue the session to add it";
-      warn("viewsphere: " + message);
-      if (replay) summary.bad_inputs.push_back(message);
+      if (replay) {
+        note_bad_input(message, message);
+      } else {
+        warn("viewsphere: " + message);
+      }
       continue;
     }
 
@@ -413,9 +431,9 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
     Status closed = store->Close();
     if (!closed.ok() && end_status.ok()) end_status = closed;
   }
-  if (end_status.ok() && !summary.bad_inputs.empty()) {
-    end_status = Status(StatusCode::kCorrupt, std::to_string(summary.bad_inputs.size()) + " input file" +
-                                                  (summary.bad_inputs.size() == 1 ? "" : "s") +
+  if (end_status.ok() && summary.bad_input_count > 0) {
+    end_status = Status(StatusCode::kCorrupt, std::to_string(summary.bad_input_count) + " input file" +
+                                                  (summary.bad_input_count == 1 ? "" : "s") +
                                                   " could not be read and were skipped (see above); every other "
                                                   "frame was recorded");
   }

@@ -94,6 +94,9 @@ struct RecordEvents {
   std::function<Status(SessionStore* store, const ShotRecord* saved, bool final)> on_store;
 };
 
+// Unreadable replayed files whose messages RecordSummary keeps and prints.
+inline constexpr int kMaxBadInputMessages = 100;
+
 struct RecordSummary {
   std::string session_dir;
   bool resumed = false;       // the session existed before this run
@@ -103,7 +106,11 @@ struct RecordSummary {
   int frames_seen = 0;        // frames delivered by the source
   int frames_rejected = 0;    // frames the quality gate refused while a shot was due
   std::map<std::string, int> rejected_by_verdict;  // QualityVerdictName -> count
-  std::vector<std::string> bad_inputs;             // messages of unreadable replayed files
+  // Messages of the first kMaxBadInputMessages unreadable replayed files (a
+  // looping replay meets the same ones on every round, so the list is capped)
+  // and how many there were in all, listed or not.
+  std::vector<std::string> bad_inputs;
+  int bad_input_count = 0;
   std::optional<CameraIntrinsics> intrinsics;      // used for the shots, if any
   std::string last_shot_file;                      // "shots/0012.jpg"
   // Why the recording failed (device lost, disk full, unreadable inputs), or OK.

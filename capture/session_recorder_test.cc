@@ -155,6 +155,29 @@ RecordOptions Options(const std::string& uri, const std::string& dir) {
   return o;
 }
 
+TEST(SessionRecorderTest, ALoopingReplayOfABadFileKeepsACappedListAndCountsEveryOne) {
+  TempDir tmp;
+  // A looping replay meets its one unreadable file on every round.
+  constexpr int kRounds = 3 * kMaxBadInputMessages + 7;
+  std::deque<Step> script = {FrameStep(Sharp(1), "a.jpg")};
+  for (int i = 0; i < kRounds; ++i)
+    script.push_back(ErrorStep(StatusCode::kCorrupt, "bad.jpg is truncated; remove or replace it"));
+  script.push_back(FrameStep(Sharp(2), "b.jpg"));
+  SourceRegistry registry = ScriptedRegistry(script);
+  Captured out;
+  RecordSummary summary = RecordShots(Options("replay:x", tmp.Sub("s")), registry, out.Events());
+  EXPECT_EQ(summary.shots_saved, 2);
+  EXPECT_EQ(summary.bad_input_count, kRounds);
+  EXPECT_EQ(summary.bad_inputs.size(), static_cast<size_t>(kMaxBadInputMessages));
+  int warned = 0;
+  for (const std::string& line : out.warnings) warned += line.find("bad.jpg") != std::string::npos;
+  EXPECT_EQ(warned, kMaxBadInputMessages);
+  EXPECT_TRUE(out.WarningHas("further ones are counted, not listed"));
+  EXPECT_EQ(summary.status.code(), StatusCode::kCorrupt);
+  EXPECT_NE(summary.status.message().find(std::to_string(kRounds) + " input files"), std::string::npos)
+      << summary.status.ToString();
+}
+
 TEST(SessionRecorderTest, ReplaySkipsBadFilesSavesTheRestAndFails) {
   TempDir tmp;
   std::deque<Step> script = {FrameStep(Sharp(1), "a.jpg"),

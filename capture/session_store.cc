@@ -19,6 +19,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "capture/durable_file.h"
+#include "capture/image_header.h"
+
 namespace viewsphere {
 
 namespace {
@@ -611,7 +614,8 @@ bool SameShot(const ShotRecord& a, const ShotRecord& b) {
          a.width == b.width && a.height == b.height && a.status == b.status && a.reason == b.reason;
 }
 
-void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapshot* snap) {
+void CheckShotFile(const std::string& dir, const ShotRecord& shot, const SessionVerifyOptions& options,
+                   SessionSnapshot* snap) {
   const std::string path = JoinPath(dir, shot.file);
   // The size is checked before anything is read: an empty file cannot be
   // decoded, and a huge one must not be read into memory.
@@ -661,19 +665,27 @@ void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapsh
                    "from a backup");
     return;
   }
-  // Decoding first tells garbage apart from a file that was merely cut or
-  // edited. Reduced decoding reads every entropy-coded block at a fraction
-  // of the cost.
-  cv::Mat decoded;
-  try {
-    decoded = cv::imdecode(cv::Mat(1, static_cast<int>(data.size()), CV_8UC1, data.data()),
-                           cv::IMREAD_REDUCED_GRAYSCALE_8);
-  } catch (const std::exception&) {
-    decoded.release();
+  // The marker walk first tells garbage apart from a file that was merely
+  // cut (a cut one is a size mismatch below). With the size and checksum it
+  // proves the file is the one saved, which decoded when it was saved.
+  const auto* bytes = reinterpret_cast<const uint8_t*>(data.data());
+  const JpegWalk walk = WalkJpeg(bytes, data.size(), JpegWalkEnd::kEndOfImage);
+  bool decodes = walk.ok() ? walk.header.has_sos : walk.defect == JpegDefect::kTruncated;
+  if (decodes && options.decode_shots) {
+    // Reduced decoding reads every entropy-coded block at a fraction of the cost.
+    cv::Mat decoded;
+    try {
+      decoded = cv::imdecode(cv::Mat(1, static_cast<int>(data.size()), CV_8UC1, data.data()),
+                             cv::IMREAD_REDUCED_GRAYSCALE_8);
+    } catch (const std::exception&) {
+      decoded.release();
+    }
+    decodes = !decoded.empty();
   }
-  if (decoded.empty()) {
+  if (!decodes) {
     AddProblem(snap, SessionProblemKind::kUndecodableShot, shot.file,
-               path + " does not decode as a JPEG image; restore it from a backup");
+               path + " does not decode as a JPEG image" + (walk.ok() ? "" : " (" + walk.message + ")") +
+                   "; restore it from a backup");
     return;
   }
   if (data.size() != shot.bytes) {
@@ -682,14 +694,13 @@ void CheckShotFile(const std::string& dir, const ShotRecord& shot, SessionSnapsh
                    " were saved: it was truncated or replaced; restore it from a backup");
     return;
   }
-  const auto* bytes = reinterpret_cast<const uint8_t*>(data.data());
   if (Fnv1a64Hex(bytes, data.size()) != shot.checksum)
     AddProblem(snap, SessionProblemKind::kShotMismatch, shot.file,
                path + " differs from what was saved (checksum mismatch): it was modified or damaged; "
                       "restore it from a backup");
 }
 
-LoadedSession LoadSessionUnguarded(const std::string& dir) {
+LoadedSession LoadSessionUnguarded(const std::string& dir, const SessionVerifyOptions& options) {
   LoadedSession loaded;
   SessionSnapshot& snap = loaded.snapshot;
   snap.dir = dir;
@@ -850,7 +861,7 @@ LoadedSession LoadSessionUnguarded(const std::string& dir) {
   std::set<int> acknowledged;
   for (const ShotRecord& shot : snap.shots) {
     acknowledged.insert(shot.id);
-    CheckShotFile(dir, shot, &snap);
+    CheckShotFile(dir, shot, options, &snap);
   }
 
   // Leftovers of interrupted writes: only names the store itself writes.
@@ -891,9 +902,9 @@ LoadedSession LoadSessionUnguarded(const std::string& dir) {
 
 // Reading a session never throws: whatever escapes the checks above (out of
 // memory, a library error) becomes a problem too.
-LoadedSession LoadSession(const std::string& dir) {
+LoadedSession LoadSession(const std::string& dir, const SessionVerifyOptions& options) {
   try {
-    return LoadSessionUnguarded(dir);
+    return LoadSessionUnguarded(dir, options);
   } catch (const std::exception& e) {
     LoadedSession failed;
     failed.snapshot.dir = dir;
@@ -1017,7 +1028,9 @@ Status SessionSnapshot::status() const {
   return Status::Ok();
 }
 
-SessionSnapshot VerifySession(const std::string& dir) { return LoadSession(dir).snapshot; }
+SessionSnapshot VerifySession(const std::string& dir, const SessionVerifyOptions& options) {
+  return LoadSession(dir, options).snapshot;
+}
 
 // ---- JSON ------------------------------------------------------------------
 
@@ -1075,31 +1088,11 @@ int SessionStore::Inject(SessionWriteStep step, const std::string& path) const {
 }
 
 Status SessionStore::Lock() {
-  const std::string path = JoinPath(dir_, kLockName);
-  lock_fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK, 0644);
-  if (lock_fd_ < 0) return WriteError(errno, path, dir_);
-  struct stat st{};
-  if (::fstat(lock_fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
-    const int err = S_ISREG(st.st_mode) ? errno : kNotRegularFile;
-    ::close(std::exchange(lock_fd_, -1));
-    return WriteError(err, path, dir_);
-  }
-  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
-    int err = errno;
-    std::string pid;
-    char buf[32] = {};
-    if (::pread(lock_fd_, buf, sizeof(buf) - 1, 0) > 0) pid = std::string(buf).substr(0, std::string(buf).find('\n'));
-    ::close(lock_fd_);
-    lock_fd_ = -1;
-    if (err == EWOULDBLOCK)
-      return Status(StatusCode::kBusy, "session " + dir_ + " is being written by another recorder" +
-                                           (pid.empty() ? std::string() : " (pid " + pid + ")") +
-                                           "; stop it first or choose another --session directory");
-    return Status(StatusCode::kIoError, "cannot lock " + path + ": " + std::strerror(err));
-  }
-  // The holder's pid, only for the message above.
-  std::string pid = std::to_string(::getpid()) + "\n";
-  if (::ftruncate(lock_fd_, 0) == 0) (void)!::pwrite(lock_fd_, pid.data(), pid.size(), 0);
+  // The lock every writer of a session takes (capture/durable_file.h), so a
+  // post-SfM command and a recorder never write one session at once.
+  StatusOr<std::unique_ptr<SessionLock>> lock = SessionLock::Acquire(dir_);
+  if (!lock.ok()) return lock.status();
+  lock_fd_ = (*lock)->Release();
   return Status::Ok();
 }
 
@@ -1304,7 +1297,7 @@ StatusOr<std::unique_ptr<SessionStore>> SessionStore::Open(const std::string& di
   store->dir_ = dir;
   store->options_ = options;
   VS_RETURN_IF_ERROR(store->Lock());
-  LoadedSession loaded = LoadSession(dir);
+  LoadedSession loaded = LoadSession(dir, options.verify);
   VS_RETURN_IF_ERROR(loaded.snapshot.status());
 
   const std::string shots_dir = JoinPath(dir, kShotsDir);

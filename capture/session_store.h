@@ -163,6 +163,16 @@ inline constexpr int kNumSessionWriteSteps = 10;
 // bytes, as a full disk would).
 using SessionFaultHook = std::function<int(SessionWriteStep step, const std::string& path)>;
 
+// How reading a session checks its shot files.
+struct SessionVerifyOptions {
+  // Every shot file is stat()ed, its JPEG markers walked to EOI
+  // (capture/image_header.h) and its size and checksum compared with what was
+  // saved: that finds any changed byte, and garbage in a shot's place, in one
+  // read of the file. True: also decode each shot (reduced, greyscale), as
+  // opening did before, at ~10x the cost (bench_session --open).
+  bool decode_shots = false;
+};
+
 struct SessionStoreOptions {
   // JPEG quality for cv::imencode, 1..100.
   int jpeg_quality = 95;
@@ -171,6 +181,8 @@ struct SessionStoreOptions {
   int checkpoint_every = 10;
   // Tests only: injects errors at write steps.
   SessionFaultHook fault_hook;
+  // How Open() checks the acknowledged shots.
+  SessionVerifyOptions verify;
   Status Check() const;
 };
 
@@ -213,8 +225,8 @@ struct SessionSnapshot {
 
 // Reads and checks a session without changing anything (safe while a
 // recorder writes it): manifest, journal replay, every shot file (exists,
-// size, checksum, decodes), leftovers.
-SessionSnapshot VerifySession(const std::string& dir);
+// JPEG structure, size, checksum; decodes too when asked), leftovers.
+SessionSnapshot VerifySession(const std::string& dir, const SessionVerifyOptions& options = {});
 
 // "shots/0012.jpg" (at least 4 digits).
 std::string ShotFileName(int id);

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/v4l2_fake_device.h"
@@ -102,6 +103,27 @@ void ExpectPatternFrames(const std::vector<Frame>& frames, cv::Size size, PixelF
   }
 }
 
+// What cv::imdecode makes of the JPEG the fake sends for frame `number` (it
+// encodes Pattern with cv::imencode at its default quality): the source's MJPEG
+// path must reproduce it bit for bit.
+cv::Mat DecodedFakeJpeg(cv::Size size, uint64_t number) {
+  std::vector<uint8_t> jpeg;
+  cv::imencode(".jpg", FakeV4l2Device::Pattern(size, number), jpeg,
+               {cv::IMWRITE_JPEG_QUALITY, FakeV4l2Device::Options().jpeg_quality});
+  return cv::imdecode(jpeg, cv::IMREAD_COLOR);
+}
+
+// MJPEG frames of the default fake: exactly the reference decode of the same
+// bytes, and the pattern to within JPEG's loss at quality 90 (measured: mean
+// 1.05 at 640x480, 2.04 at 320x240; largest 163 and 169, ringing at colour
+// edges, so the exact comparison is the tight one).
+void ExpectMjpegFrames(const std::vector<Frame>& frames, cv::Size size) {
+  ExpectPatternFrames(frames, size, PixelFormat::kMJPEG, 3.0, 180.0);
+  for (const Frame& frame : frames)
+    EXPECT_EQ(cv::norm(frame.image, DecodedFakeJpeg(size, frame.sequence), cv::NORM_INF), 0.0)
+        << "frame " << frame.sequence;
+}
+
 TEST_F(V4l2SourceTest, MjpegFramesDecodeToThePattern) {
   auto device = AddDevice();
   auto source = MakeSource();
@@ -111,9 +133,7 @@ TEST_F(V4l2SourceTest, MjpegFramesDecodeToThePattern) {
   EXPECT_EQ(device->size(), cv::Size(640, 480));
   std::vector<Frame> frames = Collect(source.get(), 4);
   ASSERT_EQ(frames.size(), 4u);
-  // JPEG at quality 90 (measured mean error 1.05 at 640x480, 2.04 at
-  // 320x240); the large errors are ringing at colour edges only.
-  ExpectPatternFrames(frames, {640, 480}, PixelFormat::kMJPEG, 3.0, 255.0);
+  ExpectMjpegFrames(frames, {640, 480});
   source->Close();
 }
 
@@ -127,6 +147,13 @@ TEST_F(V4l2SourceTest, YuyvFramesConvertToThePattern) {
   ASSERT_EQ(frames.size(), 4u);
   // Limited-range BT.601 round trip: rounding only (measured: mean 0.125, max 1).
   ExpectPatternFrames(frames, {320, 240}, PixelFormat::kYUYV, 0.5, 2.0);
+  // And exactly OpenCV's conversion of the same wire bytes.
+  for (const Frame& frame : frames) {
+    cv::Mat reference;
+    cv::cvtColor(FakeV4l2Device::WirePixels(V4L2_PIX_FMT_YUYV, {320, 240}, frame.sequence), reference,
+                 cv::COLOR_YUV2BGR_YUYV);
+    EXPECT_EQ(cv::norm(frame.image, reference, cv::NORM_INF), 0.0) << "frame " << frame.sequence;
+  }
 }
 
 TEST_F(V4l2SourceTest, Rgb24FramesArriveExactly) {
@@ -243,7 +270,7 @@ TEST_F(V4l2SourceTest, SizeTheDriverChangesIsReported) {
   ASSERT_TRUE(source->Start().ok());
   std::vector<Frame> frames = Collect(source.get(), 2);
   ASSERT_EQ(frames.size(), 2u);
-  ExpectPatternFrames(frames, {640, 480}, PixelFormat::kMJPEG, 3.0, 255.0);
+  ExpectMjpegFrames(frames, {640, 480});
 }
 
 TEST_F(V4l2SourceTest, StepwiseSizesSnapToTheStep) {
@@ -576,7 +603,7 @@ TEST_F(V4l2SourceTest, CorruptFramesAreSkippedAndCounted) {
   std::vector<Frame> later = Collect(source.get(), 12);
   ASSERT_EQ(later.size(), 12u);
   EXPECT_EQ(source->Stats().errors, 3u);
-  ExpectPatternFrames(later, {320, 240}, PixelFormat::kMJPEG, 3.0, 255.0);
+  ExpectMjpegFrames(later, {320, 240});
   EXPECT_EQ(source->state(), SourceState::kStreaming);
 }
 

@@ -33,3 +33,11 @@ viewsphere_add_test(capture_loop_test
   SOURCES capture_loop_test.cc
   LIBS viewsphere_guidance viewsphere_fixtures
   TIMEOUT 180)
+
+# Replays of templeSparseRing shuffled and with every second file removed, and
+# of half of snowmiku (retrieval partners, COLMAP-style initial pair search),
+# against the reference poses (minutes on a loaded machine).
+viewsphere_add_test(unordered_replay_test
+  SOURCES unordered_replay_test.cc
+  LIBS viewsphere_guidance
+  TIMEOUT 900)

@@ -34,9 +34,10 @@ const char* ShotStateName(ShotState state) {
 Status CaptureLoopOptions::Check() const {
   VS_RETURN_IF_ERROR(guidance.Check());
   VS_RETURN_IF_ERROR(sfm.Check());
-  if (max_match_partners < 1 || max_unknown_pose_partners < 1 || max_rematch_partners < 0)
+  if (max_match_partners < 1 || max_unknown_pose_partners < 1 || max_rematch_partners < 0 || max_retrieved_partners < 0)
     return Status(StatusCode::kInvalidArgument,
-                  "match partners: max_match_partners and max_unknown_pose_partners >= 1, max_rematch_partners >= 0");
+                  "match partners: max_match_partners and max_unknown_pose_partners >= 1, max_rematch_partners and "
+                  "max_retrieved_partners >= 0");
   if (!(volume_gate_radii > 0.0) || !(volume_quantile >= 0.0 && volume_quantile < 0.5) || !(volume_padding >= 0.0))
     return Status(StatusCode::kInvalidArgument,
                   "object volume: gate > 0 radii, quantile in [0, 0.5), padding >= 0");
@@ -107,9 +108,18 @@ std::vector<std::string> CaptureLoop::ChoosePartners(image_id_t image_id, const 
     for (const auto& pair : SelectPairsForShot(image_id, earlier, report_, state_, options_.guidance))
       chosen.push_back(pair.second);
   } else {
-    // No expected pose: the previous shots, then registered ones, most recent first.
+    // No expected pose: the previous shots, then the most similar by
+    // retrieval, then registered ones, most recent first.
     const int keep_previous = std::min<int>(options_.guidance.pairs.previous_shots, static_cast<int>(earlier.size()));
     chosen.assign(earlier.end() - keep_previous, earlier.end());
+    const std::string& name = shots_[shot_index_.at(image_id)].name;
+    for (const std::string& similar : sfm_.Retrieve(name, options_.max_unknown_pose_partners, false)) {
+      const image_id_t id = sfm_.StatsFor(similar).image_id;
+      if (static_cast<int>(chosen.size()) < options_.max_unknown_pose_partners && shot_index_.count(id) &&
+          shots_[shot_index_.at(id)].state != ShotState::kRejected &&
+          std::find(chosen.begin(), chosen.end(), id) == chosen.end())
+        chosen.push_back(id);
+    }
     for (auto it = earlier.rbegin(); it != earlier.rend(); ++it)
       if (std::find(chosen.begin(), chosen.end(), *it) == chosen.end() &&
           sfm_.model().images.count(*it) && static_cast<int>(chosen.size()) < options_.max_unknown_pose_partners)
@@ -223,7 +233,24 @@ StatusOr<ShotOutcome> CaptureLoop::ProcessShot(const std::string& image_path, co
   if (!outcome.partners.empty()) VS_RETURN_IF_ERROR(sfm_.Match(outcome.name, outcome.partners));
   StatusOr<RegisterResult> registered = sfm_.RegisterNext(outcome.name);
   if (!registered.ok()) return registered.status();
+  auto placed = [](RegisterOutcome o) { return o == RegisterOutcome::kRegistered || o == RegisterOutcome::kInitialized; };
+  if (!placed(registered->outcome) && options_.max_retrieved_partners > 0 && shots_.size() > 1) {
+    // Its chosen partners did not place it: the shots retrieval ranks highest.
+    const std::vector<std::string> more = sfm_.Retrieve(outcome.name, options_.max_retrieved_partners, sfm_.HasModel());
+    if (!more.empty()) {
+      VS_RETURN_IF_ERROR(sfm_.Match(outcome.name, more));
+      outcome.partners.insert(outcome.partners.end(), more.begin(), more.end());
+      registered = sfm_.RegisterNext(outcome.name);
+      if (!registered.ok()) return registered.status();
+    }
+  }
   outcome.stats = registered->stats;
+  // An initial pair (this shot's partner, or two waiting shots) entered the model.
+  for (const std::string& name : registered->also_registered) {
+    outcome.also_registered.push_back(name);
+    for (Shot& shot : shots_)
+      if (shot.name == name) shot.state = ShotState::kRegistered;
+  }
 
   switch (registered->outcome) {
     case RegisterOutcome::kRegistered:
@@ -232,16 +259,12 @@ StatusOr<ShotOutcome> CaptureLoop::ProcessShot(const std::string& image_path, co
         VS_RETURN_IF_ERROR(Rematch(outcome.name));
       VS_RETURN_IF_ERROR(UpdateModel());
       outcome.state = ShotState::kRegistered;
-      if (registered->outcome == RegisterOutcome::kInitialized) {
-        outcome.also_registered.push_back(registered->partner_name);
-        for (Shot& shot : shots_)
-          if (shot.name == registered->partner_name) shot.state = ShotState::kRegistered;
-      }
       Examine(&outcome);
       if (outcome.state == ShotState::kRejected) VS_RETURN_IF_ERROR(sfm_.Remove(outcome.name));
       break;
     case RegisterOutcome::kWaitingForBaseline:
     case RegisterOutcome::kNotRegistered: {
+      if (!registered->also_registered.empty()) VS_RETURN_IF_ERROR(UpdateModel());
       if (shots_.size() == 1) {
         outcome.state = ShotState::kWaiting;
         outcome.reason = registered->message;
@@ -256,6 +279,9 @@ StatusOr<ShotOutcome> CaptureLoop::ProcessShot(const std::string& image_path, co
     }
   }
   shots_.back().state = outcome.state;
+  if (options_.retry_failed_after_registration && sfm_.HasModel() &&
+      (outcome.state == ShotState::kRegistered || !outcome.also_registered.empty()))
+    VS_RETURN_IF_ERROR(RetryUnregistered(&outcome.also_registered));
   report_ = Analyze(View(), options_.guidance, &state_);
   outcome.next_hint = report_.hint;
   outcome.num_registered = sfm_.NumRegistered();
@@ -294,11 +320,29 @@ StatusOr<ObjectVolume> CaptureLoop::Volume() const {
   return volume;
 }
 
+Status CaptureLoop::RetryUnregistered(std::vector<std::string>* registered_names) {
+  for (bool progress = true; progress;) {
+    progress = false;
+    for (Shot& shot : shots_) {
+      if (shot.state != ShotState::kFailed && shot.state != ShotState::kWaiting) continue;
+      StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot.name);
+      if (!registered.ok()) return registered.status();
+      if (registered->outcome != RegisterOutcome::kRegistered) continue;
+      if (options_.max_rematch_partners > 0) VS_RETURN_IF_ERROR(Rematch(shot.name));
+      VS_RETURN_IF_ERROR(UpdateModel());
+      shot.state = ShotState::kRegistered;
+      registered_names->push_back(shot.name);
+      progress = true;
+    }
+  }
+  return Status::Ok();
+}
+
 Status CaptureLoop::RetryFailed() {
   for (bool progress = true; progress;) {
     progress = false;
     for (Shot& shot : shots_) {
-      if (shot.state != ShotState::kFailed) continue;
+      if (shot.state != ShotState::kFailed && shot.state != ShotState::kWaiting) continue;
       const auto start = std::chrono::steady_clock::now();
       // Registered shots it was not matched with yet, nearest in capture order
       // first (the walk is continuous in time: its neighbours in time are its
@@ -311,9 +355,13 @@ Status CaptureLoop::RetryFailed() {
         if (shots_[k].state == ShotState::kRegistered && !matched.count(shots_[k].name))
           candidates.push_back({std::abs(static_cast<std::ptrdiff_t>(k) - index), shots_[k].name});
       std::sort(candidates.begin(), candidates.end());
-      std::vector<std::string> partners;
+      // The registered shots retrieval ranks highest come first (a folder's
+      // order may say nothing about where its shots are).
+      std::vector<std::string> partners = sfm_.Retrieve(shot.name, options_.max_retrieved_partners, true);
       for (const auto& [distance, name] : candidates)
-        if (static_cast<int>(partners.size()) < options_.max_match_partners) partners.push_back(name);
+        if (static_cast<int>(partners.size()) < options_.max_match_partners &&
+            std::find(partners.begin(), partners.end(), name) == partners.end())
+          partners.push_back(name);
       if (!partners.empty()) VS_RETURN_IF_ERROR(sfm_.Match(shot.name, partners));
       StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot.name);
       if (!registered.ok()) return registered.status();

@@ -39,8 +39,19 @@ struct CaptureLoopOptions {
   // the registered ones (most recent first, within the cap).
   bool hints_followed = true;
   // Replays: partners of a shot before its pose is known (the previous
-  // shots, then the most recently registered); the rematch brings the rest.
+  // shots, then the shots image retrieval ranks highest, then the most
+  // recently registered); the rematch brings the rest. A replayed folder's
+  // order is not trusted: it may be shuffled or have gaps.
   int max_unknown_pose_partners = 4;
+  // A shot that neither registers nor starts the model with its chosen
+  // partners is matched with up to this many more shots ranked by image
+  // retrieval (registered ones once a model exists) and tried again; Finish's
+  // retry puts them first too (0 = off).
+  int max_retrieved_partners = 4;
+  // Replays: after every registration the shots that failed or wait are
+  // tried again against the grown model (their pairs are matched already,
+  // so this costs PnP only); they register as also_registered of that shot.
+  bool retry_failed_after_registration = false;
   // A shot registered by PnP is matched again (guided by the two poses) with
   // up to this many registered shots within the pair selection's azimuth
   // window of its now known pose, nearest first, and triangulated with them
@@ -158,6 +169,9 @@ class CaptureLoop {
   // The second round of matches of a shot registered by PnP (see max_rematch_partners).
   Status Rematch(const std::string& name);
   Status RetryFailed();
+  // retry_failed_after_registration: registers the failed and waiting shots
+  // that now can; their names go to `registered`.
+  Status RetryUnregistered(std::vector<std::string>* registered);
 
   CaptureLoopOptions options_;
   IncrementalSfm sfm_;

@@ -1,7 +1,12 @@
 #include "guidance/capture_loop.h"
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -112,6 +117,57 @@ TEST_F(CaptureLoopTest, WorkerProcessesShotsInOrderBesideTheCaller) {
   EXPECT_EQ(done[1].outcome->state, ShotState::kRegistered);
   EXPECT_EQ(done[4].outcome.status().code(), StatusCode::kNotFound);
   EXPECT_EQ(after_shot_calls, 5);
+}
+
+TEST_F(CaptureLoopTest, AFullWorkerQueueMakesSubmitWaitAndLosesNoShot) {
+  CaptureLoop loop(Options("full_queue"));
+  ASSERT_TRUE(loop.Begin().ok());
+  std::mutex mutex;
+  std::condition_variable changed;
+  bool first_started = false, release = false;
+  std::vector<ShotWorker::Completion> done;
+  {
+    // The worker holds shot 1 until released; two more may wait.
+    ShotWorker worker(
+        &loop,
+        [&](const CaptureLoop&, const ShotWorker::Completion& c) {
+          if (c.shot_id != 1) return;
+          std::unique_lock<std::mutex> lock(mutex);
+          first_started = true;
+          changed.notify_all();
+          changed.wait(lock, [&] { return release; });
+        },
+        /*max_queued=*/2);
+    const std::string missing = *dir_ + "/images/missing.png";  // fails fast: the queue is what is tested
+    worker.Submit(1, missing, "");
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      ASSERT_TRUE(changed.wait_for(lock, std::chrono::seconds(30), [&] { return first_started; }));
+    }
+    worker.Submit(2, missing, "");
+    worker.Submit(3, missing, "");
+    EXPECT_EQ(worker.FullWaits(), 0);
+    std::atomic<bool> fourth_queued{false};
+    std::thread submitter([&] {
+      worker.Submit(4, missing, "");
+      fourth_queued = true;
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    EXPECT_FALSE(fourth_queued.load()) << "Submit returned while the queue was full";
+    EXPECT_EQ(worker.Pending(), 3);
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      release = true;
+    }
+    changed.notify_all();
+    submitter.join();
+    EXPECT_TRUE(fourth_queued.load());
+    EXPECT_EQ(worker.FullWaits(), 1);
+    worker.Drain();
+    done = worker.Poll();
+  }
+  ASSERT_EQ(done.size(), 4u);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(done[i].shot_id, i + 1);
 }
 
 TEST_F(CaptureLoopTest, BadOptionsAndAnEmptyModelFailClearly) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <Eigen/Eigenvalues>
 
@@ -34,36 +35,16 @@ bool FocusPoint(const std::vector<Eigen::Vector3d>& centers, const std::vector<E
   return focus->allFinite();
 }
 
-// Azimuth span (degrees) of `points` around the axis `normal` through `origin`:
-// 360 minus the largest empty gap.
-double AzimuthSpanDeg(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& origin,
-                      const Eigen::Vector3d& normal) {
-  const Eigen::Vector3d u = normal.unitOrthogonal();
-  const Eigen::Vector3d v = normal.cross(u);
-  std::vector<double> azimuths;
-  for (const Eigen::Vector3d& p : points) {
-    const Eigen::Vector3d d = p - origin;
-    const double x = d.dot(u), y = d.dot(v);
-    if (std::hypot(x, y) < 1e-12) continue;
-    azimuths.push_back(std::atan2(y, x) / kDeg);
-  }
-  if (azimuths.size() < 2) return 0.0;
-  std::sort(azimuths.begin(), azimuths.end());
-  double max_gap = azimuths.front() + 360.0 - azimuths.back();
-  for (size_t i = 1; i < azimuths.size(); ++i) max_gap = std::max(max_gap, azimuths[i] - azimuths[i - 1]);
-  return 360.0 - max_gap;
-}
-
 }  // namespace
 
 Status ObjectFrameOptions::Check() const {
   if (!(center_weight >= 0.0)) return Status(StatusCode::kInvalidArgument, "object frame: center_weight must be >= 0");
-  if (!(min_plane_span_deg >= 0.0 && min_plane_span_deg <= 360.0))
-    return Status(StatusCode::kInvalidArgument, "object frame: min_plane_span_deg must be in [0, 360]");
-  if (!(max_plane_horizon_disagreement_deg > 0.0 && max_plane_horizon_disagreement_deg <= 180.0))
-    return Status(StatusCode::kInvalidArgument, "object frame: max_plane_horizon_disagreement_deg must be in (0, 180]");
-  if (!(max_plane_up_disagreement_deg > 0.0 && max_plane_up_disagreement_deg <= 180.0))
-    return Status(StatusCode::kInvalidArgument, "object frame: max_plane_up_disagreement_deg must be in (0, 180]");
+  if (!(min_plane_conditioning >= 1.0))
+    return Status(StatusCode::kInvalidArgument, "object frame: min_plane_conditioning must be >= 1");
+  if (!(min_plane_width > 0.0 && min_plane_width <= 1.0))
+    return Status(StatusCode::kInvalidArgument, "object frame: min_plane_width must be in (0, 1]");
+  if (!(min_walk_dominance >= 1.0))
+    return Status(StatusCode::kInvalidArgument, "object frame: min_walk_dominance must be >= 1");
   if (!(point_gate > 0.0)) return Status(StatusCode::kInvalidArgument, "object frame: point_gate must be > 0");
   if (!(trim_fraction >= 0.0 && trim_fraction < 1.0))
     return Status(StatusCode::kInvalidArgument, "object frame: trim_fraction must be in [0, 1)");
@@ -210,80 +191,74 @@ StatusOr<ObjectFrame> EstimateObjectFrame(const ReconstructionView& view, const 
   for (const Eigen::Vector3d& u : ups) mean_up += u;
   if (mean_up.norm() < 1e-9) mean_up = ups.front();
   mean_up.normalize();
+  // Sign of a z candidate: the cameras' image-up when it clearly points along
+  // it on average; cameras held on their side (portrait, a rolled ring) have it
+  // across, and then the side of the object the cameras are on decides (people
+  // shoot objects from above more than from below).
+  auto oriented = [&](Eigen::Vector3d z) {
+    double up_cos = 0.0;
+    for (const Eigen::Vector3d& u : ups) up_cos += u.dot(z) / static_cast<double>(n);
+    const double side = z.dot(mean_center - frame.center);
+    if (std::abs(up_cos) >= kClearUpCos ? up_cos < 0.0 : side < 0.0) z = -z;
+    return z;
+  };
 
-  // Horizon: a camera held level has a horizontal x-axis, so up is the
-  // direction most orthogonal to all x-axes (undetermined when they are parallel).
-  Eigen::Vector3d horizon_up = mean_up;
-  bool have_horizon = false;
-  {
+  // The camera centres' principal directions: singular values s1 >= s2 >= s3
+  // (square roots of the covariance's eigenvalues, ascending in Eigen).
+  Eigen::Matrix3d camera_cov = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3d& c : centers) camera_cov += (c - mean_center) * (c - mean_center).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> camera_eig(camera_cov);
+  const Eigen::Vector3d singular = camera_eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  // Coplanar centres (s3 = 0) are perfectly conditioned; a line or a point (s2 = 0) not at all.
+  frame.plane_conditioning = singular(1) <= 0.0   ? 0.0
+                             : singular(0) <= 0.0 ? std::numeric_limits<double>::infinity()
+                                                  : singular(1) / singular(0);
+  frame.plane_width = singular(2) > 0.0 ? singular(1) / singular(2) : 0.0;
+
+  // z-axis (seed 002): the normal of the regression plane of the camera
+  // centres whenever they span a well-conditioned plane; the cameras' up
+  // vectors only give it its sign, so the rolls do not enter. The weighted
+  // object centre enters at the cameras' height (projected along the
+  // cameras-only normal): on a full ring it lies on the axis and changes
+  // nothing, on a partial ring the centre below the arc would tilt the plane
+  // about the chord by up to the cameras' elevation.
+  Eigen::Vector3d up = mean_up;
+  frame.up_source = UpSource::kMeanUp;
+  if (n >= 4 && frame.plane_conditioning >= options.min_plane_conditioning &&
+      frame.plane_width >= options.min_plane_width) {
+    const Eigen::Vector3d normal0 = camera_eig.eigenvectors().col(0);
+    const Eigen::Vector3d lifted = frame.center + (mean_center - frame.center).dot(normal0) * normal0;
+    const double w_center = options.center_weight;
+    const double total = static_cast<double>(n) + w_center;
+    const Eigen::Vector3d mean = (mean_center * static_cast<double>(n) + w_center * lifted) / total;
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const Eigen::Vector3d& c : centers) cov += (c - mean) * (c - mean).transpose();
+    cov += w_center * (lifted - mean) * (lifted - mean).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    up = oriented(eig.eigenvectors().col(0));
+    frame.up_source = UpSource::kRegressionPlane;
+  } else {
+    // Ill-conditioned plane (a short arc, a line of shots): the horizon. A
+    // camera held level has one image axis horizontal, along the way the
+    // person walks: per camera the image axis (right or up) nearer the
+    // centres' main direction when there is one (so portrait and landscape
+    // shots agree), else the image x-axis (landscape). Up is the direction
+    // most orthogonal to those horizontals; the mean up would lean toward the
+    // object by the cameras' pitch.
+    const Eigen::Vector3d walk = camera_eig.eigenvectors().col(2);
+    const bool has_walk = singular(2) > 0.0 && singular(2) >= options.min_walk_dominance * singular(1);
     Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-    for (const Eigen::Vector3d& r : rights) scatter += r * r.transpose();
+    for (size_t i = 0; i < n; ++i) {
+      const bool portrait = has_walk && std::abs(ups[i].dot(walk)) > std::abs(rights[i].dot(walk));
+      const Eigen::Vector3d& horizontal = portrait ? ups[i] : rights[i];
+      scatter += horizontal * horizontal.transpose();
+    }
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
     const double largest = eig.eigenvalues()(2);
     if (largest > 0.0 && eig.eigenvalues()(1) / largest >= options.min_horizon_conditioning) {
-      horizon_up = eig.eigenvectors().col(0);
-      if (horizon_up.dot(mean_up) < 0.0) horizon_up = -horizon_up;
-      have_horizon = true;
+      up = oriented(eig.eigenvectors().col(0));
+      frame.up_source = UpSource::kCameraHorizon;
     }
-  }
-
-  // z-axis (seed 002): the normal of the regression plane of the camera
-  // centres plus the weighted object centre, whenever the centres span a
-  // well-conditioned plane. The checks and the sign do not depend on how the
-  // cameras are rolled (portrait, on its side): per camera they use the image
-  // axis (right or down) nearest the normal as its up/down, and the other one
-  // as its horizon.
-  Eigen::Vector3d up = mean_up;
-  frame.up_source = UpSource::kMeanUp;
-  bool have_up = false;
-  if (n >= 3) {
-    const double w_center = options.center_weight;
-    const double total = static_cast<double>(n) + w_center;
-    const Eigen::Vector3d mean = (mean_center * static_cast<double>(n) + w_center * frame.center) / total;
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const Eigen::Vector3d& c : centers) cov += (c - mean) * (c - mean).transpose();
-    cov += w_center * (frame.center - mean) * (frame.center - mean).transpose();
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-    Eigen::Vector3d normal = eig.eigenvectors().col(0);
-    // Sign: the cameras' image-up when it clearly points along the normal on
-    // average; cameras held on their side have it in the plane (their sum
-    // cancels around a ring), and the side the cameras are on decides (people
-    // shoot objects from above more than from below).
-    double up_cos = 0.0;
-    for (const Eigen::Vector3d& u : ups) up_cos += u.dot(normal) / static_cast<double>(n);
-    const double side = normal.dot(mean_center - frame.center);
-    if (std::abs(up_cos) >= kClearUpCos ? up_cos < 0.0 : side < 0.0) normal = -normal;
-    const bool spans = AzimuthSpanDeg(centers, frame.center, normal) >= options.min_plane_span_deg;
-    // Each camera's image axis nearest the normal, and its other axis (the horizon).
-    std::vector<double> axis_angles;
-    Eigen::Matrix3d horizon_scatter = Eigen::Matrix3d::Zero();
-    for (size_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d down = -ups[i];
-      const bool rolled = std::abs(rights[i].dot(normal)) > std::abs(down.dot(normal));
-      const Eigen::Vector3d& vertical = rolled ? rights[i] : down;
-      const Eigen::Vector3d& horizontal = rolled ? down : rights[i];
-      axis_angles.push_back(AngleBetweenDeg(normal, vertical.dot(normal) >= 0.0 ? vertical : Eigen::Vector3d(-vertical)));
-      horizon_scatter += horizontal * horizontal.transpose();
-    }
-    bool agrees = Median(axis_angles) <= options.max_plane_up_disagreement_deg;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> horizon(horizon_scatter);
-    const double largest = horizon.eigenvalues()(2);
-    if (largest > 0.0 && horizon.eigenvalues()(1) / largest >= options.min_horizon_conditioning) {
-      Eigen::Vector3d plane_horizon_up = horizon.eigenvectors().col(0);
-      if (plane_horizon_up.dot(normal) < 0.0) plane_horizon_up = -plane_horizon_up;
-      agrees = agrees && AngleBetweenDeg(normal, plane_horizon_up) <= options.max_plane_horizon_disagreement_deg;
-    }
-    if (spans && agrees) {
-      up = normal;
-      frame.up_source = UpSource::kRegressionPlane;
-      have_up = true;
-    }
-  }
-  // Fallback for partial rings: the horizon. The mean up vector would lean
-  // toward the object by the cameras' pitch.
-  if (!have_up && have_horizon) {
-    up = horizon_up;
-    frame.up_source = UpSource::kCameraHorizon;
   }
   up.normalize();
 

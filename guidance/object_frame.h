@@ -3,7 +3,8 @@
 //   centre  = mean of the points' robust centre of mass and the user focus
 //             point (least-squares intersection of all optical axes);
 //   z-axis  = normal of the regression plane through the camera centres plus
-//             a weighted object centre, oriented toward the cameras' mean up;
+//             a weighted object centre whenever the centres span a
+//             well-conditioned plane; the cameras' up only picks its sign;
 //   x-axis  = from the centre toward the first shot, projected into the plane.
 // Lengths in the frame are in object radii (a robust spread of the points
 // around the centre), so every threshold downstream is scale-free.
@@ -30,18 +31,21 @@ struct SphericalPose {
 struct ObjectFrameOptions {
   // Weight of the object centre as an extra point of the regression plane, in
   // cameras (1 = as much as one camera). Keeps the plane from tilting toward a
-  // cluster of cameras; larger values make a high ring look vertical.
+  // cluster of cameras. It enters at the cameras' height, so it cannot tilt a
+  // partial ring toward the object's height.
   double center_weight = 1.0;
-  // The regression plane is trusted only when the cameras span at least this
-  // azimuth around its normal (a short arc is nearly a line: ill-conditioned).
-  double min_plane_span_deg = 90.0;
-  // ... and only when its normal is within this angle of the cameras' mean up ...
-  double max_plane_up_disagreement_deg = 50.0;
-  // ... and, when the horizon of the cameras' x-axes is known, within this
-  // angle of it. A plane fitted to part of a ring (plus the object centre)
-  // tilts about the chord; hints at "the same elevation" in a tilted frame
-  // would walk the person along a tilted circle that confirms the tilt.
-  double max_plane_horizon_disagreement_deg = 8.0;
+  // The regression plane gives z whenever at least 4 camera centres span a
+  // well-conditioned plane: their middle singular value is at least this
+  // multiple of the smallest (flat, not a blob) ...
+  double min_plane_conditioning = 3.0;
+  // ... and at least this fraction of the largest (wide, not a line: a ring
+  // arc of 90° gives 0.21, 120° 0.3, a full ring 1; 60° 0.12). A short arc's
+  // height jitter tilts its plane about the chord by tens of degrees.
+  double min_plane_width = 0.2;
+  // Ill-conditioned plane: the centres have a main direction (the walk) when
+  // their largest singular value is at least this multiple of the middle one;
+  // each camera's image axis nearer it is then its horizontal, whatever its roll.
+  double min_walk_dominance = 2.0;
   // Points farther than this multiple of the median camera distance from the
   // focus point are background and do not enter the centre of mass.
   double point_gate = 0.6;
@@ -50,9 +54,9 @@ struct ObjectFrameOptions {
   double trim_fraction = 0.25;
   // Object radius = this quantile of the kept points' distances from the centre.
   double radius_quantile = 0.6;
-  // Fallback when the plane is not trusted: the horizon from the cameras'
-  // x-axes is used when their second-largest over largest scatter eigenvalue is
-  // at least this (the x-axes must not all be parallel); else the mean up.
+  // Fallback when the plane is ill-conditioned: the horizon of the cameras'
+  // horizontal image axes is used when their second-largest over largest
+  // scatter eigenvalue is at least this (they must not all be parallel); else the mean up.
   double min_horizon_conditioning = 0.03;
   // Fewer gated points than this: the centre is the focus point alone.
   int min_points = 10;
@@ -61,8 +65,8 @@ struct ObjectFrameOptions {
 
 // Where the z-axis came from.
 enum class UpSource {
-  kRegressionPlane,  // the paper's choice, for rings spanning enough azimuth
-  kCameraHorizon,    // normal of the cameras' x-axes (held level, landscape): partial rings
+  kRegressionPlane,  // the paper's choice, whenever the centres span a well-conditioned plane
+  kCameraHorizon,    // normal of the cameras' horizontal image axes: short arcs, lines of shots
   kMeanUp,           // the cameras' mean up vector: parallel x-axes (e.g. one line of shots)
 };
 const char* UpSourceName(UpSource source);
@@ -75,6 +79,11 @@ struct ObjectFrame {
   Eigen::Vector3d center_of_mass = Eigen::Vector3d::Zero();  // SfM gauge (= focus point when no points)
   int num_center_points = 0;  // points that entered the centre of mass
   UpSource up_source = UpSource::kMeanUp;
+  // Middle over smallest singular value of the camera centres (see
+  // ObjectFrameOptions::min_plane_conditioning); +inf for exactly coplanar ones.
+  double plane_conditioning = 0.0;
+  // Middle over largest singular value (see ObjectFrameOptions::min_plane_width).
+  double plane_width = 0.0;
   image_id_t reference_image_id = kInvalidImageId;  // the first shot (x-axis)
 
   Eigen::Vector3d Axis(int i) const { return sfm_from_object.col(i); }

@@ -97,6 +97,71 @@ TEST(ObjectFrameTest, RolledCamerasGiveTheFrameOfUprightOnes) {
   }
 }
 
+// Seed 002's rule on a partly walked ring: 120° of arc (7 shots 20° apart,
+// handheld noise) spans a well-conditioned plane, so z is its normal whatever
+// the rolls: upright, portrait both ways, on its side at 35°. The full ring
+// of the same shots is the reference.
+TEST(ObjectFrameTest, PartialRingInPortraitGivesTheRingAxis) {
+  for (int count : {7, 18}) {
+    for (double roll : {0.0, 90.0, -90.0, 35.0}) {
+      for (uint64_t seed = 31; seed <= 34; ++seed) {
+        std::mt19937_64 rng(seed);
+        const Similarity gauge = RandomSimilarity(&rng);
+        std::vector<ShotSpec> shots = Ring(count, 20.0, 20.0, 4.0, 10.0);
+        std::vector<ShotSpec> rolled = shots;
+        for (ShotSpec& shot : rolled) shot.roll_deg = roll;
+        std::mt19937_64 rng_upright(seed * 100), rng_rolled(seed * 100);
+        const Layout upright_layout = NoisyLayout(shots, &rng_upright);
+        const Layout rolled_layout = NoisyLayout(rolled, &rng_rolled);
+        const ReconstructionView upright_view = MakeView(upright_layout.cameras, upright_layout.points, gauge);
+        const ReconstructionView rolled_view = MakeView(rolled_layout.cameras, rolled_layout.points, gauge);
+        StatusOr<ObjectFrame> upright = EstimateObjectFrame(upright_view, ObjectFrameOptions());
+        StatusOr<ObjectFrame> frame = EstimateObjectFrame(rolled_view, ObjectFrameOptions());
+        ASSERT_TRUE(upright.ok() && frame.ok());
+        const std::string where = "shots " + std::to_string(count) + " roll " + std::to_string(roll) + " seed " +
+                                  std::to_string(seed) + " conditioning " + std::to_string(frame->plane_conditioning) + " width " + std::to_string(frame->plane_width);
+        EXPECT_EQ(frame->up_source, UpSource::kRegressionPlane) << where;
+        EXPECT_GE(frame->plane_conditioning, ObjectFrameOptions().min_plane_conditioning) << where;
+        const Eigen::Vector3d truth = gauge.ApplyDirection(Eigen::Vector3d::UnitZ());
+        EXPECT_LT(AngleBetweenDeg(frame->Axis(2), truth), 2.0) << where;
+        EXPECT_LT(AngleBetweenDeg(frame->Axis(2), upright->Axis(2)), 1e-9) << where;
+        EXPECT_NEAR(frame->CameraSpherical(rolled_view.cameras[3].cam_from_world).elevation_deg, 20.0, 4.0) << where;
+      }
+    }
+  }
+}
+
+// A short arc is an ill-conditioned plane: the horizon of each camera's
+// horizontal image axis (the one along the walk) stands in, for portrait
+// shots as for landscape ones.
+TEST(ObjectFrameTest, ShortPortraitArcFallsBackToTheSameHorizon) {
+  for (double roll : {90.0, -90.0}) {
+    for (uint64_t seed = 11; seed <= 14; ++seed) {
+      std::mt19937_64 rng(seed);
+      const Similarity gauge = RandomSimilarity(&rng);
+      std::vector<ShotSpec> shots = Ring(5, 15.0, 25.0);  // 60° of arc, as PartialRingFallsBackToCameraHorizon
+      std::vector<ShotSpec> rolled = shots;
+      for (ShotSpec& shot : rolled) shot.roll_deg = roll;
+      // The noise of PartialRingFallsBackToCameraHorizon, for both.
+      std::mt19937_64 rng_rolled = rng;
+      const Layout upright_layout = NoisyLayout(shots, &rng);
+      const Layout rolled_layout = NoisyLayout(rolled, &rng_rolled);
+      StatusOr<ObjectFrame> upright =
+          EstimateObjectFrame(MakeView(upright_layout.cameras, upright_layout.points, gauge), ObjectFrameOptions());
+      StatusOr<ObjectFrame> frame =
+          EstimateObjectFrame(MakeView(rolled_layout.cameras, rolled_layout.points, gauge), ObjectFrameOptions());
+      ASSERT_TRUE(upright.ok() && frame.ok());
+      const std::string where = "roll " + std::to_string(roll) + " seed " + std::to_string(seed) + " conditioning " +
+                                std::to_string(frame->plane_conditioning) + " width " + std::to_string(frame->plane_width);
+      EXPECT_EQ(upright->up_source, UpSource::kCameraHorizon) << where;
+      EXPECT_EQ(frame->up_source, UpSource::kCameraHorizon) << where;
+      ExpectRecovers(*frame, gauge, 0.5, 6.0);
+      // The horizontals are the upright x-axes rotated by the roll about each optical axis: the same lines.
+      EXPECT_LT(AngleBetweenDeg(frame->Axis(2), upright->Axis(2)), 3.0) << where;
+    }
+  }
+}
+
 TEST(ObjectFrameTest, TiltedGaugeIsRecoveredNotAssumed) {
   // The object frame is tilted 20° against the gauge: the gauge's z is not up.
   std::mt19937_64 rng(7);

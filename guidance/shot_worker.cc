@@ -2,9 +2,11 @@
 
 namespace viewsphere {
 
-ShotWorker::ShotWorker(CaptureLoop* loop, std::function<void(const CaptureLoop&, const Completion&)> after_shot)
-    : loop_(loop), after_shot_(std::move(after_shot)) {
+ShotWorker::ShotWorker(CaptureLoop* loop, std::function<void(const CaptureLoop&, const Completion&)> after_shot,
+                       int max_queued)
+    : loop_(loop), after_shot_(std::move(after_shot)), max_queued_(max_queued) {
   VS_CHECK(loop_ != nullptr);
+  VS_CHECK(max_queued_ >= 1);
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -19,7 +21,11 @@ ShotWorker::~ShotWorker() {
 
 void ShotWorker::Submit(int shot_id, const std::string& path, const std::string& name) {
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (static_cast<int>(jobs_.size()) >= max_queued_) {
+      ++full_waits_;
+      room_.wait(lock, [this] { return static_cast<int>(jobs_.size()) < max_queued_; });
+    }
     jobs_.push_back({shot_id, path, name});
     ++pending_;
   }
@@ -43,6 +49,11 @@ int ShotWorker::Pending() const {
   return pending_;
 }
 
+int ShotWorker::FullWaits() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return full_waits_;
+}
+
 void ShotWorker::Run() {
   for (;;) {
     Job job;
@@ -53,6 +64,7 @@ void ShotWorker::Run() {
       job = std::move(jobs_.front());
       jobs_.pop_front();
     }
+    room_.notify_all();
     Completion completion;
     completion.shot_id = job.shot_id;
     completion.outcome = loop_->ProcessShot(job.path, job.name);

@@ -13,6 +13,25 @@ viewsphere_add_test(record_e2e_test
   LIBS viewsphere_capture
   TIMEOUT 300
   CLI)
+# replay -> dense -> clean -> mesh -> measure -> export on templeSparseRing
+# (real images), judged by the dataset's truth; every export read by its
+# users' reader (colmap, Open3D, the Khronos glTF validator, nerfstudio's fields).
+viewsphere_add_test(temple_chain_e2e_test
+  SOURCES temple_chain_e2e_test.cc
+  LIBS viewsphere_recon Open3D::Open3D nlohmann_json::nlohmann_json
+  TIMEOUT 600
+  CLI)
+if(TARGET temple_chain_e2e_test)
+  add_dependencies(temple_chain_e2e_test gltf_validator)
+endif()
+
+# dense/clean/mesh/measure/export take the session's lock: a second command
+# on a session being written is refused and touches nothing.
+viewsphere_add_test(post_sfm_lock_e2e_test
+  SOURCES post_sfm_lock_e2e_test.cc
+  LIBS viewsphere_fixtures_session viewsphere_recon
+  TIMEOUT 300
+  CLI)
 
 # The include rules of docs/architecture.md on every source file, and the
 # check itself on a tiny tree that breaks them (it must name the include).
@@ -48,3 +67,6 @@ viewsphere_add_test(cli_args_test
   LIBS viewsphere_capture
   TIMEOUT 120
   CLI)
+
+# libFuzzer harnesses; in this build each replays its corpus as a ctest.
+add_subdirectory(fuzz)

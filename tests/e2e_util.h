@@ -1,7 +1,7 @@
 // Helpers of the end-to-end tests: a temporary folder, and the one runner of
 // child processes (the built viewsphere executable, or any other program):
 // started from an argv vector with posix_spawnp (never through a shell), in
-// a process group of its own, stdin from /dev/null, stdout and stderr
+// a process group of its own, stdin from /dev/null (or a file), stdout and stderr
 // captured separately (or merged, as 2>&1), optional extra environment and
 // working directory, and a timeout after which the child's whole process
 // group gets SIGKILL and the result says it timed out.
@@ -85,6 +85,8 @@ struct RunOptions {
   std::string cwd;
   // stderr into `out` as well, interleaved as written (2>&1); `err` then stays empty.
   bool merge_output = false;
+  // The file the child reads as stdin (keys for `capture --keys`, say); empty: /dev/null.
+  std::string stdin_path;
 
   // Setters for one expression: WithTimeout(180).Env("NAME", "value").MergeOutput().
   RunOptions& Env(const std::string& name, const std::string& value) & {
@@ -99,10 +101,15 @@ struct RunOptions {
     merge_output = true;
     return *this;
   }
+  RunOptions& Stdin(const std::string& path) & {
+    stdin_path = path;
+    return *this;
+  }
   // On a temporary, a new value (nothing refers into the temporary).
   RunOptions Env(const std::string& name, const std::string& value) && { return std::move(Env(name, value)); }
   RunOptions Cwd(const std::string& dir) && { return std::move(Cwd(dir)); }
   RunOptions MergeOutput() && { return std::move(MergeOutput()); }
+  RunOptions Stdin(const std::string& path) && { return std::move(Stdin(path)); }
 };
 
 // RunOptions with `seconds` as the timeout.
@@ -176,7 +183,8 @@ class ChildProcess {
 
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+    const char* stdin_path = options_.stdin_path.empty() ? "/dev/null" : options_.stdin_path.c_str();
+    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, stdin_path, O_RDONLY, 0);
     posix_spawn_file_actions_adddup2(&actions, out_fd_, STDOUT_FILENO);
     posix_spawn_file_actions_adddup2(&actions, options_.merge_output ? out_fd_ : err_fd_, STDERR_FILENO);
     if (!options_.cwd.empty()) posix_spawn_file_actions_addchdir_np(&actions, options_.cwd.c_str());

@@ -1,5 +1,5 @@
 // End to end: the built `viewsphere record` and `viewsphere session info`,
-// run as separate processes (fork/exec), on the in-process Aravis fake camera
+// run as separate processes (tests/e2e_util.h), on the in-process Aravis fake camera
 // and on replay folders with damaged files, a full disk and SIGKILLs.
 #include <fcntl.h>
 #include <signal.h>
@@ -96,6 +96,17 @@ std::set<std::string> SavedFiles(const std::string& out) {
     if (std::regex_search(line, m, saved)) files.insert(m[2]);
   }
   return files;
+}
+
+// Waits until `recorder` has printed a complete "shot ... saved" line (true), or
+// for a minute (false).
+bool WaitForASavedShot(const ChildProcess& recorder) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (SavedFiles(recorder.OutSoFar()).empty()) {
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
 }
 
 std::set<std::string> SessionFiles(const nlohmann::json& j) {
@@ -260,13 +271,24 @@ TEST(RecordE2eTest, SigkillAtRandomMomentsLosesNothingPrinted) {
     ASSERT_TRUE(cv::imwrite(input + "/f" + std::to_string(100 + i) + ".jpg", SceneFrame(i, 640, 480)));
   const std::string dir = tmp.Sub("killed");
   std::mt19937 rng(4242);
+  // Start-up alone (loading the executable) takes over a second on a loaded
+  // machine, so delays counted from the start could all land before the first
+  // save. Even kills count from the start (start-up, session open, journal
+  // replay), odd ones from the first shot that recorder printed as saved (the
+  // saves), so some kills come after printed shots however slow the machine.
   std::uniform_int_distribution<int> delay_ms(150, 1500);
+  std::uniform_int_distribution<int> after_save_ms(0, 600);
   std::set<std::string> printed;
   int killed_mid_run = 0;
-  for (int kill = 0; kill < 4; ++kill) {
+  for (int kill = 0; kill < 6; ++kill) {
     SCOPED_TRACE("kill " + std::to_string(kill));
     ChildProcess recorder = StartViewsphere({"record", "--camera", "folder:" + input, "--session", dir}, kRecordRun);
-    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    if (kill % 2 == 1) {
+      ASSERT_TRUE(WaitForASavedShot(recorder)) << "the recorder printed no saved shot\n" << recorder.ErrSoFar();
+      std::this_thread::sleep_for(std::chrono::milliseconds(after_save_ms(rng)));
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    }
     recorder.Signal(SIGKILL);
     const RunResult killed = recorder.Wait();
     int code = killed.exit_code;
@@ -290,10 +312,12 @@ TEST(RecordE2eTest, SigkillAtRandomMomentsLosesNothingPrinted) {
   EXPECT_FALSE(printed.empty()) << "no kill came after a saved shot";
   EXPECT_GE(killed_mid_run, 2) << "the recorders finished before the kills";
 
-  // SIGINT finishes cleanly with the summary.
+  // SIGINT finishes cleanly with the summary. It is sent once a shot is
+  // saved: then the handler is installed (a SIGINT during start-up would end
+  // the process by default), and at 10 fps most of the 40 frames are still to come.
   ChildProcess interrupted =
       StartViewsphere({"record", "--camera", "folder:" + input + "?fps=10", "--session", dir}, kRecordRun);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ASSERT_TRUE(WaitForASavedShot(interrupted)) << "the recorder printed no saved shot\n" << interrupted.ErrSoFar();
   interrupted.Signal(SIGINT);
   const RunResult stopped = interrupted.Wait();
   EXPECT_EQ(stopped.exit_code, 0) << stopped.err;

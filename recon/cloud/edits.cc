@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <open3d/geometry/PointCloud.h>
 
+#include "capture/durable_file.h"
 #include "recon/sfm/camera.h"
 
 namespace viewsphere {
@@ -463,6 +464,10 @@ StatusOr<std::vector<CloudEdit>> ParseEditList(const std::string& text, const st
     const size_t column = offset - (line_start == std::string::npos ? 0 : line_start + 1) + 1;
     return Status(StatusCode::kCorrupt, source_name + ":" + std::to_string(line) + ":" + std::to_string(column) +
                                             ": not valid JSON (" + e.what() + ")");
+  } catch (const json::exception& e) {
+    // A number beyond double's range ("1e999") is out_of_range, not a parse
+    // error (found by tests/fuzz/edits_fuzz).
+    return Status(StatusCode::kCorrupt, source_name + ": not valid JSON (" + e.what() + ")");
   }
   if (!root.is_object() || !root.contains("edits") || !root.at("edits").is_array()) {
     return Status(StatusCode::kCorrupt, source_name + ": expected {\"version\": 1, \"edits\": [...]}");
@@ -491,22 +496,10 @@ StatusOr<std::vector<CloudEdit>> ReadEditList(const std::string& path) {
 
 Status WriteEditList(const std::string& path, const std::vector<CloudEdit>& edits) {
   const std::string text = EditListToJson(edits);
-  const std::string temp = path + ".tmp" + std::to_string(::getpid());
   std::error_code ec;
   const fs::path parent = fs::path(path).parent_path();
   if (!parent.empty()) fs::create_directories(parent, ec);
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    out << text;
-    out.flush();
-    if (!out) {
-      fs::remove(temp, ec);
-      return Status(StatusCode::kIoError, "cannot write " + temp + "; check permissions and free space");
-    }
-  }
-  fs::rename(temp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, "cannot move " + temp + " to " + path + ": " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path, std::string_view(text));
 }
 
 }  // namespace viewsphere

@@ -319,6 +319,14 @@ TEST(EditList, ErrorsNameTheLineOrTheField) {
   auto version = ParseEditList(R"({"version": 2, "edits": []})", "e.json");
   EXPECT_FALSE(version.ok());
   EXPECT_EQ(ReadEditList("/nonexistent/edits.json").status().code(), StatusCode::kNotFound);
+
+  // A number beyond double's range makes nlohmann throw out_of_range, not a
+  // parse error (tests/fuzz/edits_fuzz; fixtures/fuzz/edits/regressions/).
+  auto overflow = ParseEditList(R"({"edits": [{"op": "delete_plane", "distance": 1e999}]})", "e.json");
+  ASSERT_FALSE(overflow.ok());
+  EXPECT_EQ(overflow.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(overflow.status().message().find("e.json: not valid JSON"), std::string::npos) << overflow.status().message();
+  EXPECT_NE(overflow.status().message().find("number overflow"), std::string::npos) << overflow.status().message();
 }
 
 TEST(CloudPly, WritesFloatBinaryAndReadsBack) {
@@ -350,6 +358,67 @@ TEST(CloudPly, WritesFloatBinaryAndReadsBack) {
   EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kCorrupt);
   fs::remove(path);
   EXPECT_EQ(ReadCloudPly(path).status().code(), StatusCode::kNotFound);
+}
+
+// Faces Open3D's mesh reader would crash on (it ear-clips every face that is
+// not a triangle and indexes vertices unchecked; found by tests/fuzz/ply_fuzz,
+// fixtures/fuzz/ply/regressions/): fewer than three indices, or an index
+// outside the vertices, are kCorrupt naming the file and the face; quads and
+// ascii/big-endian triangles still read.
+TEST(CloudPly, FacesOpen3dCannotReadAreRefusedNamingTheFace) {
+  const fs::path dir = fs::temp_directory_path() / ("vs_ply_faces_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 2\n"
+                             "property list uchar int vertex_indices\nend_header\n";
+  std::string vertices;  // a unit square in z = 0
+  for (float xyz : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 1.f, 1.f, 0.f, 0.f, 1.f, 0.f})
+    vertices.append(reinterpret_cast<const char*>(&xyz), 4);
+  auto face = [](std::vector<int32_t> indices) {
+    std::string row(1, static_cast<char>(indices.size()));
+    for (int32_t i : indices) row.append(reinterpret_cast<const char*>(&i), 4);
+    return row;
+  };
+  auto write = [&](const std::string& name, const std::string& text) {
+    const std::string path = (dir / name).string();
+    std::ofstream(path, std::ios::binary) << text;
+    return path;
+  };
+  struct Case {
+    std::string name, body, expect;
+  };
+  const std::vector<Case> cases = {
+      {"empty_face.ply", face({0, 1, 2}) + face({}), "face 1 has 0 vertex indices"},
+      {"segment.ply", face({0, 1}) + face({0, 1, 2}), "face 0 has 2 vertex indices"},
+      {"index_out_of_range.ply", face({0, 1, 2}) + face({0, 1, 4}), "face 1 names vertex 4 of 4"},
+      {"negative_index.ply", face({0, -1, 2}) + face({0, 1, 2}), "face 0 names vertex -1 of 4"},
+  };
+  for (const Case& c : cases) {
+    const std::string path = write(c.name, header + vertices + c.body);
+    EXPECT_TRUE(CheckPlyHeader(path).ok()) << c.name;
+    const Status s = ReadMeshPly(path).status();
+    EXPECT_EQ(s.code(), StatusCode::kCorrupt) << c.name << ": " << s.ToString();
+    EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find(c.expect), std::string::npos) << c.name << ": " << s.message();
+  }
+  auto quad = ReadMeshPly(write("quad.ply", header + vertices + face({0, 1, 2, 3}) + face({0, 1, 2})));
+  ASSERT_TRUE(quad.ok()) << quad.status().ToString();
+  EXPECT_EQ(quad->triangles_.size(), 3u);
+  auto ascii = ReadMeshPly(write("ascii.ply",
+                                 "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                 "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                 "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"));
+  ASSERT_TRUE(ascii.ok()) << ascii.status().ToString();
+  EXPECT_EQ(ascii->triangles_.size(), 1u);
+  const Status ascii_bad = ReadMeshPly(write("ascii_bad.ply",
+                                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                             "property float y\nproperty float z\nelement face 1\n"
+                                             "property list uchar int vertex_indices\nend_header\n"
+                                             "0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n"))
+                                 .status();
+  EXPECT_EQ(ascii_bad.code(), StatusCode::kCorrupt) << ascii_bad.ToString();
+  EXPECT_NE(ascii_bad.message().find("face 0 names vertex 7 of 3"), std::string::npos) << ascii_bad.message();
+  fs::remove_all(dir);
 }
 
 // A header that claims more elements than the file can hold is refused

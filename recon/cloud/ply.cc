@@ -1,5 +1,7 @@
 #include "recon/cloud/ply.h"
 
+#include "capture/durable_file.h"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -78,24 +80,7 @@ Status WriteAtomically(const std::string& path, const std::vector<char>& bytes) 
   std::error_code ec;
   if (target.has_parent_path()) fs::create_directories(target.parent_path(), ec);
   if (ec) return Status(StatusCode::kIoError, "cannot create folder " + target.parent_path().string() + ": " + ec.message());
-  const std::string temp = path + ".tmp" + std::to_string(::getpid());
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    if (!out) return Status(StatusCode::kIoError, "cannot write " + temp + "; check permissions and free space");
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      fs::remove(temp, ec);
-      return Status(StatusCode::kNoSpace, "writing " + temp + " failed (disk full?); " + path + " is unchanged");
-    }
-  }
-  fs::rename(temp, path, ec);
-  if (ec) {
-    fs::remove(temp, ec);
-    return Status(StatusCode::kIoError, "cannot move " + temp + " to " + path + ": " + ec.message());
-  }
-  return Status::Ok();
+  return WriteFileDurably(path, std::string_view(bytes.data(), bytes.size()));
 }
 
 Status CheckReadable(const std::string& path) {
@@ -255,8 +240,114 @@ Status WriteCloudPly(const std::string& path, const open3d::geometry::PointCloud
   return WriteAtomically(path, EncodePly(cloud.points_, cloud.normals_, cloud.colors_, nullptr));
 }
 
+namespace {
+
+// One property of a PLY element, as the header declares it.
+struct PlyProperty {
+  std::string name;
+  std::string type;        // scalar type, or the item type of a list
+  std::string count_type;  // non-empty for a list
+};
+struct PlyBodyElement {
+  std::string name;
+  uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+// Reads one value of PLY scalar `type` from `in` (binary: `big_endian` bytes;
+// ascii: one token); false at the end of the data or on a bad token.
+bool ReadPlyValue(std::istream& in, bool ascii, bool big_endian, const std::string& type, double* value) {
+  if (ascii) return static_cast<bool>(in >> *value);
+  const uint64_t n = PlyTypeBytes(type);
+  unsigned char b[8] = {};
+  if (n == 0 || !in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(n))) return false;
+  if (big_endian) std::reverse(b, b + n);
+  const auto as = [&b](auto v) {
+    std::memcpy(&v, b, sizeof(v));
+    return static_cast<double>(v);
+  };
+  if (type == "char" || type == "int8") *value = as(int8_t{});
+  else if (type == "uchar" || type == "uint8") *value = as(uint8_t{});
+  else if (type == "short" || type == "int16") *value = as(int16_t{});
+  else if (type == "ushort" || type == "uint16") *value = as(uint16_t{});
+  else if (type == "int" || type == "int32") *value = as(int32_t{});
+  else if (type == "uint" || type == "uint32") *value = as(uint32_t{});
+  else if (type == "float" || type == "float32") *value = as(float{});
+  else *value = as(double{});
+  return true;
+}
+
+// Open3D 0.16's PLY mesh reader ear-clips every face that is not a triangle
+// and indexes the vertices without checking: a face with fewer than three
+// vertex indices, or an index outside the vertices, crashes it (found by
+// tests/fuzz/ply_fuzz). Walks the body up to the face element and refuses
+// those faces (kCorrupt naming the file and the face). Runs after
+// CheckPlyHeader, so the header is well-formed and the counts fit the file.
+Status CheckPlyFaces(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status(StatusCode::kIoError, path + ": cannot open");
+  std::string line, format;
+  std::vector<PlyBodyElement> elements;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") break;
+    if (keyword == "format") {
+      words >> format;
+    } else if (keyword == "element") {
+      PlyBodyElement e;
+      words >> e.name >> e.count;
+      elements.push_back(e);
+    } else if (keyword == "property" && !elements.empty()) {
+      PlyProperty p;
+      words >> p.type;
+      if (p.type == "list") words >> p.count_type >> p.type;
+      words >> p.name;
+      elements.back().properties.push_back(p);
+    }
+  }
+  const bool ascii = format == "ascii", big_endian = format == "binary_big_endian";
+  uint64_t vertices = 0;
+  const auto bad = [&path](const std::string& what) {
+    return Status(StatusCode::kCorrupt, path + ": " + what + "; rerun the step that wrote it");
+  };
+  for (const PlyBodyElement& e : elements) {
+    const bool faces = e.name == "face";
+    if (e.name == "vertex") vertices = e.count;
+    for (uint64_t row = 0; row < e.count; ++row) {
+      for (const PlyProperty& p : e.properties) {
+        double value = 0.0;
+        if (p.count_type.empty()) {
+          if (!ReadPlyValue(in, ascii, big_endian, p.type, &value)) return bad("the data ends inside element " + e.name);
+          continue;
+        }
+        double count = 0.0;
+        if (!ReadPlyValue(in, ascii, big_endian, p.count_type, &count) || !(count >= 0.0) || count != std::floor(count))
+          return bad("element " + e.name + " " + std::to_string(row) + " has no valid list length");
+        const bool indices = faces && (p.name == "vertex_indices" || p.name == "vertex_index");
+        if (indices && count < 3.0)
+          return bad("face " + std::to_string(row) + " has " + std::to_string(static_cast<int>(count)) +
+                     " vertex indices (a face needs at least 3)");
+        for (uint64_t k = 0; k < static_cast<uint64_t>(count); ++k) {
+          if (!ReadPlyValue(in, ascii, big_endian, p.type, &value)) return bad("the data ends inside element " + e.name);
+          if (indices && !(value >= 0.0 && value < static_cast<double>(vertices)))
+            return bad("face " + std::to_string(row) + " names vertex " + std::to_string(static_cast<long long>(value)) +
+                       " of " + std::to_string(vertices));
+        }
+      }
+    }
+    if (faces) break;  // nothing after the faces reaches Open3D's triangles
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<open3d::geometry::TriangleMesh> ReadMeshPly(const std::string& path) {
   VS_RETURN_IF_ERROR(CheckPlyHeader(path));
+  VS_RETURN_IF_ERROR(CheckPlyFaces(path));
   open3d::geometry::TriangleMesh mesh;
   open3d::io::ReadTriangleMeshOptions option;
   if (!open3d::io::ReadTriangleMesh(path, mesh, option)) {

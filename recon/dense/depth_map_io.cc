@@ -1,5 +1,7 @@
 #include "recon/dense/depth_map_io.h"
 
+#include "capture/durable_file.h"
+
 #include <bit>
 #include <cstdio>
 #include <filesystem>
@@ -17,8 +19,7 @@ Status WriteColmapArray(const std::string& path, const cv::Mat& mat) {
   const int width = mat.cols, height = mat.rows, channels = mat.channels();
   std::vector<cv::Mat> planes;
   cv::split(mat, planes);
-  const std::string tmp = path + ".tmp";
-  {
+  return WriteFileDurably(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return Status(StatusCode::kIoError, tmp + ": cannot open for writing; check the folder and free space");
     out << width << "&" << height << "&" << channels << "&";
@@ -26,11 +27,8 @@ Status WriteColmapArray(const std::string& path, const cv::Mat& mat) {
       for (int row = 0; row < height; ++row)
         out.write(reinterpret_cast<const char*>(plane.ptr<float>(row)), static_cast<std::streamsize>(width * sizeof(float)));
     if (!out.flush()) return Status(StatusCode::kIoError, tmp + ": write failed; check free space");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path + ": cannot rename the temp file: " + ec.message());
-  return Status::Ok();
+    return Status::Ok();
+  });
 }
 
 StatusOr<cv::Mat> ReadColmapArray(const std::string& path) {

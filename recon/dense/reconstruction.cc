@@ -16,6 +16,7 @@
 
 #include <open3d/geometry/PointCloud.h>
 
+#include "capture/durable_file.h"
 #include "recon/cloud/ply.h"
 #include "recon/dense/depth_map_io.h"
 
@@ -88,10 +89,9 @@ void ApplyVolume(const DenseView& view, const ObjectVolume& volume, const DenseO
 }
 
 Status WriteLines(const fs::path& path, const std::vector<std::string>& lines) {
-  std::ofstream out(path, std::ios::trunc);
-  for (const std::string& line : lines) out << line << "\n";
-  if (!out.flush()) return Status(StatusCode::kIoError, path.string() + ": cannot write");
-  return Status::Ok();
+  std::string text;
+  for (const std::string& line : lines) text += line + "\n";
+  return WriteFileDurably(path.string(), std::string_view(text));
 }
 
 // The model for the undistorted working-resolution images: PINHOLE cameras
@@ -439,8 +439,12 @@ StatusOr<DenseSummary> RunDenseReconstruction(const std::string& session_dir, co
   for (size_t k = 0; k < views.size(); ++k) {
     const fs::path image_path = dense / "images" / views[k].name;
     fs::create_directories(image_path.parent_path(), ec);
-    if (!cv::imwrite(image_path.string(), views[k].color))
-      return Status(StatusCode::kIoError, image_path.string() + ": cannot write the undistorted image");
+    // cv::imwrite picks the format by the extension, which the temp name keeps.
+    VS_RETURN_IF_ERROR(WriteFileDurably(image_path.string(), [&](const std::string& temp) {
+      if (!cv::imwrite(temp, views[k].color))
+        return Status(StatusCode::kIoError, image_path.string() + ": cannot write the undistorted image");
+      return Status::Ok();
+    }));
     const std::string file = views[k].name + ".geometric.bin";
     for (const fs::path& dir : {stereo / "depth_maps", stereo / "normal_maps"})
       fs::create_directories((dir / file).parent_path(), ec);

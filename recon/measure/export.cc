@@ -14,6 +14,7 @@
 #include <open3d/io/PointCloudIO.h>
 #include <open3d/io/TriangleMeshIO.h>
 
+#include "capture/durable_file.h"
 #include "recon/cloud/ply.h"
 #include "recon/measure/measure.h"
 #include "recon/sfm/session_model.h"
@@ -33,16 +34,7 @@ nlohmann::json Matrix(const Eigen::MatrixXd& m) {
 }
 
 Status WriteJsonAtomic(const fs::path& path, const nlohmann::json& j) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
-    if (!out.flush()) return Status(StatusCode::kIoError, tmp.string() + ": cannot write (disk full or read-only?)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path.string() + ": cannot replace: " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path.string(), std::string_view(j.dump(2) + "\n"));
 }
 
 // The best cloud: dense/cleaned.ply, dense/fused.ply, else the sparse points.
@@ -92,38 +84,29 @@ void TransformMesh(const ExportTransform& t, open3d::geometry::TriangleMesh* mes
   for (Eigen::Vector3d& n : mesh->triangle_normals_) n = t.rotation * n;
 }
 
+// Open3D picks the format by the extension, which the temp name keeps.
 Status WriteCloud(const fs::path& path, const open3d::geometry::PointCloud& cloud) {
-  open3d::io::WritePointCloudOption option;
-  option.write_ascii = open3d::io::WritePointCloudOption::IsAscii::Binary;
-  if (!open3d::io::WritePointCloud(path.string(), cloud, option))
-    return Status(StatusCode::kIoError, path.string() + ": cannot write the point cloud");
-  return Status::Ok();
+  return WriteFileDurably(path.string(), [&cloud, &path](const std::string& temp) {
+    open3d::io::WritePointCloudOption option;
+    option.write_ascii = open3d::io::WritePointCloudOption::IsAscii::Binary;
+    if (!open3d::io::WritePointCloud(temp, cloud, option))
+      return Status(StatusCode::kIoError, path.string() + ": cannot write the point cloud");
+    return Status::Ok();
+  });
 }
 
 Status WriteMesh(const fs::path& path, const open3d::geometry::TriangleMesh& mesh) {
-  if (!open3d::io::WriteTriangleMesh(path.string(), mesh, /*write_ascii=*/false, /*compressed=*/false,
-                                     /*write_vertex_normals=*/mesh.HasVertexNormals(),
-                                     /*write_vertex_colors=*/mesh.HasVertexColors(), /*write_triangle_uvs=*/false))
-    return Status(StatusCode::kIoError, path.string() + ": cannot write the mesh");
-  return Status::Ok();
+  return WriteFileDurably(path.string(), [&mesh, &path](const std::string& temp) {
+    if (!open3d::io::WriteTriangleMesh(temp, mesh, /*write_ascii=*/false, /*compressed=*/false,
+                                       /*write_vertex_normals=*/mesh.HasVertexNormals(),
+                                       /*write_vertex_colors=*/mesh.HasVertexColors(), /*write_triangle_uvs=*/false))
+      return Status(StatusCode::kIoError, path.string() + ": cannot write the mesh");
+    return Status::Ok();
+  });
 }
 
 Status WriteBytesAtomic(const fs::path& path, const std::string& bytes) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out.flush()) {
-      out.close();
-      std::error_code ignored;
-      fs::remove(tmp, ignored);
-      return Status(StatusCode::kIoError, tmp.string() + ": cannot write (disk full or read-only?)");
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path.string() + ": cannot replace: " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path.string(), std::string_view(bytes));
 }
 
 template <typename T>
@@ -473,16 +456,23 @@ StatusOr<ExportResult> ExportSession(const std::string& session_dir, const Expor
         const fs::path source = fs::absolute(session->image_paths.at(id));
         const fs::path target = images_dir / image.name;
         fs::create_directories(target.parent_path(), ec);
-        fs::remove(target, ec);
-        ec.clear();
-        if (options.link_images)
+        if (options.link_images) {
+          fs::remove(target, ec);
+          ec.clear();
           fs::create_symlink(source, target, ec);
-        else
-          fs::copy_file(source, target, fs::copy_options::overwrite_existing, ec);
-        if (ec)
-          return Status(StatusCode::kIoError, target.string() + ": cannot " +
-                                                  (options.link_images ? "link" : "copy") + " " + source.string() +
-                                                  ": " + ec.message());
+          if (ec)
+            return Status(StatusCode::kIoError,
+                          target.string() + ": cannot link " + source.string() + ": " + ec.message());
+        } else {
+          VS_RETURN_IF_ERROR(WriteFileDurably(target.string(), [&source, &target](const std::string& temp) {
+            std::error_code copy_ec;
+            fs::copy_file(source, temp, fs::copy_options::overwrite_existing, copy_ec);
+            if (copy_ec)
+              return Status(StatusCode::kIoError,
+                            target.string() + ": cannot copy " + source.string() + ": " + copy_ec.message());
+            return Status::Ok();
+          }));
+        }
         const Rigid3d cam_from_export = transform.CamFromExport(image.cam_from_world);
         Eigen::Matrix4d export_from_cam = Eigen::Matrix4d::Identity();
         const Rigid3d inv = cam_from_export.Inverse();

@@ -22,11 +22,13 @@
 #include "recon/sfm/colmap_runner.h"
 #include "recon/measure/measure.h"
 #include "tests/e2e_util.h"
+#include "tests/export_readers_test_util.h"
 
 namespace viewsphere {
 namespace {
 namespace fs = std::filesystem;
 using viewsphere_test::FilesBelow;
+using viewsphere_test::KhronosValidate;
 
 // measure and export of these small sessions take seconds: generous for slow machines.
 const viewsphere_test::RunOptions kCliRun = viewsphere_test::WithTimeout(90);
@@ -122,6 +124,8 @@ TEST_F(ExportTest, ColmapExportIsMetricAndReadByColmap) {
     EXPECT_EQ(back->images.size(), model_->images.size());
     EXPECT_EQ(back->points3D.size(), model_->points3D.size());
   }
+  // colmap's own converter both ways and its analyzer report the model's counts.
+  viewsphere_test::ExpectColmapReadsExport(r->out_dir, *model_, *dir_ + "/colmap_readers");
 }
 
 TEST_F(ExportTest, ColmapMissingIsUnavailable) {
@@ -168,6 +172,10 @@ TEST_F(ExportTest, PlyObjGltfReadBackByOpen3d) {
   ASSERT_TRUE(open3d::io::ReadTriangleMesh(obj->out_dir + "/mesh.obj", obj_back));
   EXPECT_EQ(obj_back.triangles_.size(), mesh.triangles_.size());
   EXPECT_EQ(obj_back.vertices_.size(), mesh.vertices_.size());
+  // Colours survive in every mesh and cloud format.
+  viewsphere_test::ExpectOpen3dReadsCloud(ply->out_dir + "/cloud.ply", model_->points3D.size());
+  viewsphere_test::ExpectOpen3dReadsMesh(ply->out_dir + "/mesh.ply", mesh.vertices_.size(), mesh.triangles_.size());
+  viewsphere_test::ExpectOpen3dReadsMesh(obj->out_dir + "/mesh.obj", mesh.vertices_.size(), mesh.triangles_.size());
 
   options.format = ExportFormat::kGltf;
   StatusOr<ExportResult> gltf = ExportSession(*dir_, options);
@@ -266,6 +274,10 @@ TEST_F(ExportTest, NerfstudioTransformsMatchTheModel) {
     EXPECT_NEAR((c2w.block<3, 1>(0, 1) - CameraUp(image->cam_from_world)).norm(), 0.0, 1e-9);
     EXPECT_NEAR(c2w.row(3).norm(), 1.0, 1e-12);
   }
+  // Every field nerfstudio's dataparser reads, and its rays through the model's points.
+  ExportTransform metric;
+  metric.scale = Scale();
+  viewsphere_test::ExpectNerfstudioMatchesModel(r->out_dir, *model_, metric);
   open3d::geometry::PointCloud sparse;
   ASSERT_TRUE(open3d::io::ReadPointCloud(r->out_dir + "/sparse_pc.ply", sparse));
   EXPECT_EQ(sparse.points_.size(), model_->points3D.size());
@@ -277,6 +289,8 @@ TEST_F(ExportTest, NerfstudioTransformsMatchTheModel) {
   StatusOr<ExportResult> object = ExportSession(*dir_, options);
   ASSERT_TRUE(object.ok()) << object.status().ToString();
   EXPECT_TRUE(fs::is_symlink(options.out_dir + "/images/" + truth_->image_names[0]));
+  // Cameras and points moved together: the rays still meet the observations.
+  viewsphere_test::ExpectNerfstudioMatchesModel(options.out_dir, *model_, object->transform);
   std::ifstream in2(options.out_dir + "/transforms.json");
   const nlohmann::json j2 = nlohmann::json::parse(in2);
   // The first ring view is at elevation 20 degrees, distance camera_distance_m, from the object centre.
@@ -417,7 +431,10 @@ TEST(ExportBadInputTest, ImageNamesOutsideTheSessionAreRefused) {
     EXPECT_NE(out.find(session + "/model/images.bin"), std::string::npos) << out;
     EXPECT_NE(out.find("image 2 '" + name + "'"), std::string::npos) << out;
     EXPECT_TRUE(fs::is_regular_file(root / "victim.png")) << "export removed " << (root / "victim.png") << ": " << out;
-    EXPECT_EQ(FilesBelow(root), before) << out;
+    // The only new file is the session's lock, which export takes (and leaves, as the recorder does).
+    std::set<std::string> after = FilesBelow(root);
+    after.erase("session/.lock");
+    EXPECT_EQ(after, before) << out;
     // The library call says the same (and writes nothing either).
     ExportOptions options;
     options.format = ExportFormat::kNerfstudio;
@@ -426,7 +443,9 @@ TEST(ExportBadInputTest, ImageNamesOutsideTheSessionAreRefused) {
     EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.ToString();
     EXPECT_NE(s.message().find("image 2 '" + name + "'"), std::string::npos) << s.message();
     EXPECT_FALSE(fs::exists(root / "out2"));
-    EXPECT_EQ(FilesBelow(session), session_before);
+    std::set<std::string> session_after = FilesBelow(session);
+    session_after.erase(".lock");
+    EXPECT_EQ(session_after, session_before);
     fs::remove_all(session);
   }
   fs::remove_all(root);
@@ -464,25 +483,6 @@ TEST(ExportBadInputTest, UnsupportedCameraModelsAreRefusedNotAborted) {
     EXPECT_EQ(back->cameras.at(1).intrinsics.model, model);
     fs::remove_all(root);
   }
-}
-
-// Runs the Khronos glTF validator (tests/gltf/validate.js, installed by the
-// gltf_validator target's `npm ci`) on `file`; returns its report.
-nlohmann::json KhronosValidate(const std::string& file) {
-  const std::string validator = std::string(VIEWSPHERE_BINARY_DIR) + "/tests/gltf/node_modules/gltf-validator";
-  // Never skipped: a missing validator (npm ci failed) is a failure.
-  EXPECT_TRUE(fs::is_regular_file(validator + "/package.json"))
-      << "the Khronos glTF validator is not installed in " << validator << "; build the gltf_validator target (it "
-      << "runs npm ci, log: " << VIEWSPHERE_BINARY_DIR << "/tests/gltf/npm.log)";
-  const viewsphere_test::RunResult run = viewsphere_test::RunProcess(
-      {"node", std::string(VIEWSPHERE_SOURCE_DIR) + "/tests/gltf/validate.js", "--validator", validator, file},
-      viewsphere_test::WithTimeout(120));
-  const std::string& out = run.out;
-  const int code = run.exit_code;
-  EXPECT_TRUE(code == 0 || code == 1) << "validate.js failed (exit " << code << "): " << out;
-  const nlohmann::json report = nlohmann::json::parse(out, nullptr, /*allow_exceptions=*/false);
-  EXPECT_FALSE(report.is_discarded()) << out;
-  return report;
 }
 
 TEST_F(ExportTest, GltfAndGlbPassTheKhronosValidator) {

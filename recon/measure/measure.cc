@@ -14,6 +14,7 @@
 #include <open3d/io/PointCloudIO.h>
 #include <open3d/io/TriangleMeshIO.h>
 
+#include "capture/durable_file.h"
 #include "capture/stats.h"
 
 namespace viewsphere {
@@ -405,16 +406,7 @@ nlohmann::json MeasureResultToJson(const MeasureResult& r) {
 
 Status WriteMeasureJson(const std::string& session_dir, const MeasureResult& result) {
   const fs::path path = fs::path(session_dir) / "measure.json";
-  const fs::path tmp = fs::path(session_dir) / "measure.json.tmp";
-  {
-    std::ofstream out(tmp);
-    out << MeasureResultToJson(result).dump(2) << "\n";
-    if (!out.flush()) return Status(StatusCode::kIoError, tmp.string() + ": cannot write (disk full or read-only?)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path.string() + ": cannot replace: " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path.string(), std::string_view(MeasureResultToJson(result).dump(2) + "\n"));
 }
 
 StatusOr<std::optional<ScaleEstimate>> ReadMeasuredScale(const std::string& session_dir) {

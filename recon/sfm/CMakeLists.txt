@@ -18,7 +18,9 @@ add_library(viewsphere_recon_sfm STATIC
   eval.cc
   features.cc
   geometry.cc
-  live_localizer.cc)
+  live_localizer.cc
+  retrieval.cc
+  model_quality.cc)
 target_link_libraries(viewsphere_recon_sfm
   PUBLIC viewsphere_capture Eigen3::Eigen
   PRIVATE Ceres::ceres SQLite::SQLite3 nlohmann_json::nlohmann_json)
@@ -49,6 +51,24 @@ viewsphere_add_test(sfm_features_test
 viewsphere_add_test(incremental_sfm_test
   SOURCES incremental_sfm_test.cc
   LIBS viewsphere_recon_sfm
+  TIMEOUT 240)
+# Bag-of-words retrieval on templeSparseRing with the ground truth (true
+# neighbours rank high, another object's views rank low).
+viewsphere_add_test(retrieval_test
+  SOURCES retrieval_test.cc
+  LIBS viewsphere_recon_sfm
+  TIMEOUT 120)
+# Initial pair search and the lowered-angle fallback on a synthetic ring with
+# 7.5° steps (consecutive pairs below the 8° initial angle).
+viewsphere_add_test(sfm_initial_pair_test
+  SOURCES initial_pair_test.cc
+  LIBS viewsphere_recon_sfm viewsphere_fixtures
+  TIMEOUT 240)
+# Self-calibration on a ring of synthetic renders with an EXIF focal prior 10 %
+# off, calibrated intrinsics kept bit-identical, and the model-quality check.
+viewsphere_add_test(sfm_self_calibration_test
+  SOURCES self_calibration_test.cc
+  LIBS viewsphere_recon_sfm viewsphere_fixtures
   TIMEOUT 240)
 # A ring of synthetic renders through the engine: a held-out frame localized
 # like the engine registers it, negatives, Update racing Localize, bad input.

@@ -1,5 +1,7 @@
 #include "recon/sfm/colmap_model.h"
 
+#include "capture/durable_file.h"
+
 #include "recon/sfm/colmap_database.h"
 
 #include <algorithm>
@@ -297,21 +299,7 @@ void Put(std::string* out, const T& value) {
 }
 
 Status WriteFileAtomically(const std::string& path, const std::string& contents) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return Status(StatusCode::kIoError, "cannot create " + tmp + "; check the directory is writable");
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      return Status(StatusCode::kIoError, "cannot write " + tmp + "; check free disk space");
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, "cannot rename " + tmp + " to " + path + ": " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path, std::string_view(contents));
 }
 
 std::string FormatDouble(double v) {

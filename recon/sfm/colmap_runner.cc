@@ -53,42 +53,89 @@ struct FdCloser {
   }
 };
 
-// Splits output into lines for the tail, the log and the line callback.
+// Splits output into lines for the head, the tail, the log and the line
+// callback, within fixed bounds (ColmapRunnerOptions: head_lines, tail_lines,
+// max_line_bytes, max_log_bytes).
 class OutputCollector {
  public:
   OutputCollector(const ColmapRunnerOptions& options, std::ofstream* log) : options_(options), log_(log) {}
 
   void Append(const char* data, size_t size) {
-    if (log_ && *log_) log_->write(data, static_cast<std::streamsize>(size));
+    if (log_ && *log_) {
+      const uint64_t room = options_.max_log_bytes > logged_ ? options_.max_log_bytes - logged_ : 0;
+      const uint64_t n = std::min<uint64_t>(room, size);
+      log_->write(data, static_cast<std::streamsize>(n));
+      logged_ += n;
+      log_dropped_ += size - n;
+    }
     for (size_t i = 0; i < size; ++i) {
       const char c = data[i];
       if (c == '\n' || c == '\r') {
         FlushLine();
-      } else {
+      } else if (partial_.size() < static_cast<size_t>(options_.max_line_bytes)) {
         partial_ += c;
+      } else {
+        ++cut_;
       }
     }
   }
   void Finish() {
     FlushLine();
-    if (log_ && *log_) log_->flush();
+    if (log_ && *log_) {
+      if (log_dropped_ > 0)
+        *log_ << "\n# log capped at " << options_.max_log_bytes << " bytes: " << log_dropped_
+              << " more bytes of output were not logged\n";
+      log_->flush();
+    }
   }
-  std::vector<std::string> Tail() const { return {tail_.begin(), tail_.end()}; }
+  void Fill(ColmapRunResult* result) const {
+    result->head = head_;
+    result->tail = {tail_.begin(), tail_.end()};
+    result->lines_dropped = lines_dropped_;
+    result->bytes_dropped = bytes_dropped_;
+    result->log_bytes_dropped = log_dropped_;
+  }
 
  private:
   void FlushLine() {
-    if (partial_.empty()) return;
+    if (partial_.empty() && cut_ == 0) return;
+    if (cut_ > 0) {
+      partial_ += " [" + std::to_string(cut_) + " more bytes cut]";
+      bytes_dropped_ += cut_;
+      cut_ = 0;
+    }
     if (options_.on_line) options_.on_line(partial_);
+    if (static_cast<int>(head_.size()) < options_.head_lines) head_.push_back(partial_);
     tail_.push_back(std::move(partial_));
     partial_.clear();
-    while (static_cast<int>(tail_.size()) > options_.tail_lines) tail_.pop_front();
+    while (static_cast<int>(tail_.size()) > options_.tail_lines) {
+      tail_.pop_front();
+      // Line number `popped_` leaves the tail; it is lost unless the head has it.
+      if (popped_++ >= head_.size()) ++lines_dropped_;
+    }
   }
 
   const ColmapRunnerOptions& options_;
   std::ofstream* log_;
   std::string partial_;
+  uint64_t cut_ = 0;  // bytes of the current line beyond max_line_bytes
+  std::vector<std::string> head_;
   std::deque<std::string> tail_;
+  size_t popped_ = 0;  // lines that left the tail
+  uint64_t lines_dropped_ = 0, bytes_dropped_ = 0, logged_ = 0, log_dropped_ = 0;
 };
+
+// How much of a call's output its result does not hold, for messages.
+std::string DroppedNote(const ColmapRunResult& result) {
+  if (result.lines_dropped == 0 && result.bytes_dropped == 0) return "";
+  std::string note = " (" + std::to_string(result.lines_dropped) + " output lines and " +
+                     std::to_string(result.bytes_dropped) + " bytes of over-long lines not kept in memory";
+  if (!result.log_path.empty())
+    note += result.log_bytes_dropped == 0 ? "; the log has them"
+                                          : "; the log stopped after its cap, " +
+                                                std::to_string(result.log_bytes_dropped) + " bytes were not logged";
+  return note + ")";
+}
 
 std::string TailText(const std::vector<std::string>& tail, size_t max_lines) {
   std::string out;
@@ -196,6 +243,12 @@ Status ColmapRunnerOptions::Check() const {
   if (kill_grace.count() < 0) return Status(StatusCode::kInvalidArgument, "colmap kill grace must be >= 0");
   if (tail_lines < 1 || tail_lines > 10000)
     return Status(StatusCode::kInvalidArgument, "colmap tail_lines must be in [1, 10000]");
+  if (head_lines < 0 || head_lines > 10000)
+    return Status(StatusCode::kInvalidArgument, "colmap head_lines must be in [0, 10000]");
+  if (max_line_bytes < 80 || max_line_bytes > (1 << 20))
+    return Status(StatusCode::kInvalidArgument, "colmap max_line_bytes must be in [80, 1048576]");
+  if (max_log_bytes < 4096)
+    return Status(StatusCode::kInvalidArgument, "colmap max_log_bytes must be at least 4096");
   return Status::Ok();
 }
 
@@ -392,7 +445,7 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
   }
   output.Finish();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  result.tail = output.Tail();
+  output.Fill(&result);
   const std::string log_note = result.log_path.empty() ? "" : " (log: " + result.log_path + ")";
   if (log.is_open()) {
     log << "\n# wall time " << FormatSeconds(result.wall_s);
@@ -404,23 +457,23 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
   if (cancelled)
     return Status(StatusCode::kCancelled, command + " was stopped after " + FormatSeconds(result.wall_s) + " because " +
                                               CancelReason(cancelled) + "; its output is incomplete: " +
-                                              command_line + log_note + TailText(result.tail, 5));
+                                              command_line + log_note + DroppedNote(result) + TailText(result.tail, 5));
 
   if (timed_out)
     return Status(StatusCode::kTimeout,
                   command + " did not finish within " +
                       FormatSeconds(std::chrono::duration<double>(options_.timeout).count()) +
                       " and was stopped; raise the timeout or give it less work: " + command_line + log_note +
-                      TailText(result.tail, 5));
+                      DroppedNote(result) + TailText(result.tail, 5));
   if (WIFSIGNALED(wait_status))
     return Status(StatusCode::kInternal, command + " was killed by " + SignalName(WTERMSIG(wait_status)) + " after " +
                                              FormatSeconds(result.wall_s) + ": " + command_line + log_note +
-                                             TailText(result.tail, 10));
+                                             DroppedNote(result) + TailText(result.tail, 10));
   result.exit_code = WIFEXITED(wait_status) ? WEXITSTATUS(wait_status) : -1;
   if (result.exit_code != 0)
     return Status(StatusCode::kInternal, command + " failed with exit code " + std::to_string(result.exit_code) +
                                              " after " + FormatSeconds(result.wall_s) + ": " + command_line +
-                                             log_note + TailText(result.tail, 10));
+                                             log_note + DroppedNote(result) + TailText(result.tail, 10));
   return result;
 }
 

@@ -35,8 +35,18 @@ struct ColmapRunnerOptions {
   std::chrono::milliseconds kill_grace{std::chrono::seconds(2)};
   // Folder for one log file per call (created if missing); empty = no log files.
   std::string log_dir;
-  // Output lines kept in memory for results and error messages.
+  // Output lines kept in memory for results and error messages: the last
+  // `tail_lines`, and the first `head_lines` (what colmap says about its
+  // set-up). Lines in neither are counted, not kept, so a call's memory does
+  // not grow with its output.
   int tail_lines = 20;
+  int head_lines = 20;
+  // Longest line kept, bytes (a line without newlines, e.g. progress bars
+  // redrawn with no '\r', is cut there and the rest counted).
+  int max_line_bytes = 4096;
+  // The log file stops growing at this size; a closing line says how many
+  // bytes were not logged.
+  uint64_t max_log_bytes = uint64_t{64} << 20;
   // Called with every output line as it arrives (progress); may be empty.
   std::function<void(const std::string& line)> on_line;
 
@@ -49,7 +59,11 @@ struct ColmapRunResult {
   int exit_code = 0;                   // 0 for a result returned as OK
   double wall_s = 0.0;                 // wall time of the call
   std::string log_path;                // empty when ColmapRunnerOptions::log_dir is empty
-  std::vector<std::string> tail;       // last output lines (stdout and stderr interleaved)
+  std::vector<std::string> head;       // first output lines (stdout and stderr interleaved)
+  std::vector<std::string> tail;       // last output lines (a short output's lines are in both)
+  uint64_t lines_dropped = 0;          // lines in neither head nor tail
+  uint64_t bytes_dropped = 0;          // bytes cut from lines longer than max_line_bytes
+  uint64_t log_bytes_dropped = 0;      // output bytes not written to the log (over max_log_bytes)
 };
 
 class ColmapRunner {

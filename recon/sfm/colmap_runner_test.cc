@@ -212,6 +212,56 @@ TEST_F(FakeColmapTest, TailKeepsTheLastLinesOnly) {
   EXPECT_TRUE(result->log_path.empty());
 }
 
+// A chatty colmap (progress lines, one endless line) costs bounded memory and
+// log space, and the result says what it did not keep.
+TEST_F(FakeColmapTest, OutputKeepsHeadAndTailWithinCapsAndCountsTheRest) {
+  // 1000 lines, then 100000 bytes without a newline (head -c of an endless stream), then a last line.
+  WriteFakeColmap("i=1; while [ $i -le 1000 ]; do echo \"line $i\"; i=$((i+1)); done\n"
+                  "head -c 100000 /dev/zero | tr '\\0' x; echo\necho last; exit 3");
+  ColmapRunnerOptions options = Options();
+  options.head_lines = 2;
+  options.tail_lines = 3;
+  options.max_line_bytes = 100;
+  options.max_log_bytes = 4096;
+  StatusOr<ColmapRunResult> result = ColmapRunner(options).Run({"mapper"});
+  ASSERT_EQ(result.status().code(), StatusCode::kInternal);
+  const std::string& message = result.status().message();
+  // 1002 lines: head 2, tail 3 (line 1000, the cut line, "last"), 997 in neither.
+  EXPECT_NE(message.find("997 output lines and 99900 bytes of over-long lines not kept in memory"),
+            std::string::npos) << message;
+  EXPECT_NE(message.find("the log stopped after its cap"), std::string::npos) << message;
+  EXPECT_NE(message.find("| " + std::string(100, 'x') + " [99900 more bytes cut]"), std::string::npos) << message;
+  EXPECT_NE(message.find("| last"), std::string::npos) << message;
+
+  WriteFakeColmap("i=1; while [ $i -le 1000 ]; do echo \"line $i\"; i=$((i+1)); done\n"
+                  "head -c 100000 /dev/zero | tr '\\0' x; echo\necho last");
+  result = ColmapRunner(options).Run({"mapper"});
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_EQ(result->head, (std::vector<std::string>{"line 1", "line 2"}));
+  ASSERT_EQ(result->tail.size(), 3u);
+  EXPECT_EQ(result->tail[0], "line 1000");
+  EXPECT_EQ(result->tail[1], std::string(100, 'x') + " [99900 more bytes cut]");
+  EXPECT_EQ(result->tail[2], "last");
+  EXPECT_EQ(result->lines_dropped, 997u);
+  EXPECT_EQ(result->bytes_dropped, 99900u);
+  // Output: 1000 lines of 7-10 bytes (8893), 100001, 5: 108899 bytes; 4096 of them are logged.
+  EXPECT_EQ(result->log_bytes_dropped, 108899u - 4096u);
+  const std::string log = ReadFile(result->log_path);
+  EXPECT_LT(log.size(), 4096u + 1024u);
+  EXPECT_NE(log.find("# log capped at 4096 bytes: 104803 more bytes of output were not logged"), std::string::npos)
+      << log.substr(log.size() > 400 ? log.size() - 400 : 0);
+  // A short output is in both the head and the tail.
+  WriteFakeColmap("echo one; echo two");
+  result = ColmapRunner(options).Run({"mapper"});
+  ASSERT_TRUE(result.ok());
+  EXPECT_EQ(result->head, (std::vector<std::string>{"one", "two"}));
+  EXPECT_EQ(result->tail, (std::vector<std::string>{"one", "two"}));
+  EXPECT_EQ(result->lines_dropped, 0u);
+
+  options.max_line_bytes = 10;
+  EXPECT_EQ(options.Check().code(), StatusCode::kInvalidArgument);
+}
+
 // Reads the pid a fake colmap wrote to `path` (waits up to 5 s for it).
 pid_t WaitForPidFile(const std::string& path) {
   for (int i = 0; i < 500; ++i) {

@@ -6,7 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -67,6 +70,67 @@ TEST(SfmCameraTest, PixelToNormalizedInvertsProjectionForEveryModel) {
   fisheye.height = 480;
   fisheye.params = {300, 300, 320, 240, 0, 0, 0, 0};
   EXPECT_FALSE(CheckSfmCamera(fisheye).ok());
+}
+
+// The engine's projection is OpenCV's model, which dense undistorts with
+// (cv::initUndistortRectifyMap, cv::undistortPoints on OpenCvK and
+// DistortionCoeffs): on a grid over a whole 1008x756 image, corners included,
+// SfmProject agrees with cv::projectPoints, SfmPixelToNormalized inverts it,
+// and cv::undistortPoints finds the same rays.
+TEST(SfmCameraTest, ProjectionAgreesWithOpenCvUpToTheImageCorners) {
+  const std::vector<std::pair<std::string, std::vector<double>>> cameras = {
+      {"SIMPLE_RADIAL", {819.23, 504, 378, -0.08}},
+      {"RADIAL", {819.23, 504, 378, -0.12, 0.03}},
+      {"OPENCV", {820, 815, 500, 380, -0.15, 0.05, 0.001, -0.0008}},
+  };
+  for (const auto& [name, params] : cameras) {
+    SCOPED_TRACE(name);
+    CameraIntrinsics intrinsics;
+    intrinsics.model = name;
+    intrinsics.width = 1008;
+    intrinsics.height = 756;
+    intrinsics.params = params;
+    ASSERT_TRUE(CheckSfmCamera(intrinsics).ok());
+    const SfmCameraModel model = *SfmCameraModelFromName(name);
+    const cv::Mat K(intrinsics.OpenCvK());
+    const std::vector<double> coefficients = intrinsics.DistortionCoeffs();
+    std::vector<Eigen::Vector2d> pixels;
+    for (int i = 0; i <= 20; ++i)
+      for (int j = 0; j <= 15; ++j)
+        pixels.emplace_back(0.5 + i * (intrinsics.width - 1) / 20.0, 0.5 + j * (intrinsics.height - 1) / 15.0);
+    std::vector<cv::Point3d> rays;
+    std::vector<cv::Point2d> opencv_pixels;  // OpenCV's pixel convention: centres at integers
+    for (const Eigen::Vector2d& pixel : pixels) {
+      const Eigen::Vector2d normalized = SfmPixelToNormalized(model, params, pixel);
+      rays.emplace_back(normalized.x(), normalized.y(), 1.0);
+      opencv_pixels.emplace_back(pixel.x() - 0.5, pixel.y() - 0.5);
+    }
+    std::vector<cv::Point2d> projected, undistorted, undistorted_default;
+    cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, coefficients, projected);
+    cv::undistortPoints(opencv_pixels, undistorted, K, coefficients, cv::noArray(), cv::noArray(),
+                        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-15));
+    // OpenCV's default stops after 5 iterations (what dense's points2D go through).
+    cv::undistortPoints(opencv_pixels, undistorted_default, K, coefficients);
+    double round_trip_px = 0.0, opencv_px = 0.0, undistort_px = 0.0, default_px = 0.0, distortion_px = 0.0;
+    for (size_t k = 0; k < pixels.size(); ++k) {
+      const Eigen::Vector2d ray(rays[k].x, rays[k].y);
+      round_trip_px = std::max(round_trip_px, (SfmProject(model, params, ray) - pixels[k]).norm());
+      opencv_px = std::max(opencv_px, (Eigen::Vector2d(projected[k].x + 0.5, projected[k].y + 0.5) - pixels[k]).norm());
+      undistort_px = std::max(
+          undistort_px, intrinsics.fx() * (Eigen::Vector2d(undistorted[k].x, undistorted[k].y) - ray).norm());
+      default_px = std::max(default_px, intrinsics.fx() * (Eigen::Vector2d(undistorted_default[k].x,
+                                                                             undistorted_default[k].y) - ray).norm());
+      const Eigen::Vector2d pinhole(intrinsics.fx() * ray.x() + intrinsics.cx(), intrinsics.fy() * ray.y() + intrinsics.cy());
+      distortion_px = std::max(distortion_px, (pinhole - pixels[k]).norm());
+    }
+    std::printf("%s: round trip %.3g px, vs cv::projectPoints %.3g px, vs cv::undistortPoints %.3g px (%.3g px "
+                "after its default 5 iterations), distortion up to %.1f px\n",
+                name.c_str(), round_trip_px, opencv_px, undistort_px, default_px, distortion_px);
+    EXPECT_LT(round_trip_px, 1e-6);
+    EXPECT_LT(opencv_px, 1e-6);
+    EXPECT_LT(undistort_px, 1e-6);
+    EXPECT_GT(distortion_px, 20.0);  // the comparison means something
+  }
 }
 
 TEST(SfmGeometryTest, TriangulatesExactObservations) {

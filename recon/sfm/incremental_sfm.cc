@@ -65,12 +65,54 @@ struct IncrementalSfm::Shot {
   int last_pose_inliers = 0;
 };
 
+// A two-view point of an initial pair candidate (idx1 in the lower id).
+struct InitPoint {
+  Eigen::Vector3d xyz;
+  uint32_t idx1 = 0, idx2 = 0;
+};
+
+struct IncrementalSfm::InitStats {
+  std::vector<InitPoint> points;  // in front of both cameras, within the reprojection limit
+  double median_angle_deg = 0.0;
+  double homography_ratio = 0.0;
+};
+
 struct IncrementalSfm::Pair {
   image_id_t image_id1 = 0;  // smaller id; inliers' idx1 refers to it
   image_id_t image_id2 = 0;
   int num_matches = 0;
   TwoViewResult geometry;
+  // Initial-pair statistics, computed once (the pair's geometry never changes).
+  std::optional<InitStats> init;
 };
+
+namespace {
+
+// The pair's inliers triangulated with `reference` (image_id1) at the origin
+// and the other shot at the verified relative pose; `angles` get their
+// triangulation angles (radians).
+std::vector<InitPoint> TriangulateInitPoints(const std::vector<Eigen::Vector2d>& reference,
+                                             const std::vector<Eigen::Vector2d>& other, const TwoViewResult& geometry,
+                                             double max_error, std::vector<double>* angles) {
+  const Rigid3d identity;
+  const Rigid3d& other_from_reference = geometry.cam2_from_cam1;
+  const Eigen::Vector3d center_other = CameraCenter(other_from_reference);
+  std::vector<InitPoint> points;
+  for (const FeatureMatch& m : geometry.inliers) {
+    const Eigen::Vector2d& x1 = reference[m.idx1];
+    const Eigen::Vector2d& x2 = other[m.idx2];
+    const std::optional<Eigen::Vector3d> X = TriangulatePoint(identity, other_from_reference, x1, x2);
+    if (!X) continue;
+    const Eigen::Vector3d p2 = other_from_reference * *X;
+    if (X->z() <= 0.0 || p2.z() <= 0.0) continue;
+    if ((X->head<2>() / X->z() - x1).norm() > max_error || (p2.head<2>() / p2.z() - x2).norm() > max_error) continue;
+    angles->push_back(TriangulationAngle(Eigen::Vector3d::Zero(), center_other, *X));
+    points.push_back({*X, m.idx1, m.idx2});
+  }
+  return points;
+}
+
+}  // namespace
 
 const char* RegisterOutcomeName(RegisterOutcome outcome) {
   switch (outcome) {
@@ -86,6 +128,16 @@ const char* RegisterOutcomeName(RegisterOutcome outcome) {
   return "unknown";
 }
 
+Status SelfCalibrationOptions::Check() const {
+  if (model != "SIMPLE_RADIAL" && model != "RADIAL")
+    return Status(StatusCode::kInvalidArgument,
+                  "self-calibration model " + model + " is not supported; use SIMPLE_RADIAL or RADIAL");
+  if (min_registered < 2) return Status(StatusCode::kInvalidArgument, "self_calibration.min_registered must be >= 2");
+  if (!(min_view_spread_deg >= 0.0 && min_view_spread_deg < 180.0))
+    return Status(StatusCode::kInvalidArgument, "self_calibration.min_view_spread_deg must be in [0, 180)");
+  return Status::Ok();
+}
+
 Status IncrementalSfmOptions::Check() const {
   if (workspace_dir.empty())
     return Status(StatusCode::kInvalidArgument, "the SfM engine needs a workspace folder (workspace_dir)");
@@ -95,6 +147,7 @@ Status IncrementalSfmOptions::Check() const {
     if (!check.ok()) return Status(check.code(), "known intrinsics: " + check.message());
   }
   if (global_ba_every < 0) return Status(StatusCode::kInvalidArgument, "global_ba_every must be >= 0");
+  VS_RETURN_IF_ERROR(self_calibration.Check());
   VS_RETURN_IF_ERROR(sift.Check());
   VS_RETURN_IF_ERROR(matching.Check());
   VS_RETURN_IF_ERROR(two_view.Check());
@@ -120,6 +173,9 @@ Status IncrementalSfmOptions::Check() const {
                   "pair_extension_max_rotation_deg > 0");
   if (!(guided_max_epipolar_error_px > 0.0))
     return Status(StatusCode::kInvalidArgument, "guided_max_epipolar_error_px must be > 0");
+  if (init_relaxations < 0 || init_relax_min_shots < 2)
+    return Status(StatusCode::kInvalidArgument, "init_relaxations must be >= 0 and init_relax_min_shots >= 2");
+  VS_RETURN_IF_ERROR(retrieval.Check());
   return Status::Ok();
 }
 
@@ -127,6 +183,7 @@ IncrementalSfm::IncrementalSfm(IncrementalSfmOptions options) : options_(std::mo
   VS_CHECK_MSG(options_.Check().ok(), options_.Check().message());
   if (options_.colmap.log_dir.empty())
     options_.colmap.log_dir = (fs::path(options_.workspace_dir) / "colmap" / "logs").string();
+  retrieval_ = std::make_unique<ImageRetrieval>(options_.retrieval);
 }
 
 IncrementalSfm::~IncrementalSfm() = default;
@@ -199,20 +256,26 @@ Status IncrementalSfm::SetCamera(int width, int height, const std::string& image
     std::optional<CameraIntrinsics> from_exif;
     StatusOr<ExifInfo> exif = ReadExif(image_path);
     if (exif.ok()) from_exif = IntrinsicsFromExif(*exif, width, height);
+    // Self-calibration's model (COLMAP's for unknown cameras): one focal,
+    // radial distortion starting at zero, the principal point at the centre.
+    double focal = 1.2 * std::max(width, height);  // COLMAP's guess
+    camera.source = "guess";
     if (from_exif && CheckSfmCamera(*from_exif).ok()) {
-      camera = *from_exif;
+      focal = SfmMeanFocal(*from_exif);
+      camera.source = from_exif->source;
     } else {
       prior = false;
-      camera.model = "SIMPLE_RADIAL";
-      camera.width = width;
-      camera.height = height;
-      camera.params = {1.2 * std::max(width, height), width / 2.0, height / 2.0, 0.0};
-      camera.source = "guess";
     }
+    camera.model = options_.self_calibration.model;
+    camera.width = width;
+    camera.height = height;
+    camera.params = {focal, width / 2.0, height / 2.0, 0.0};
+    if (camera.model == "RADIAL") camera.params.push_back(0.0);
   }
   VS_RETURN_IF_ERROR(CheckSfmCamera(camera));
   VS_RETURN_IF_ERROR(database_->WriteCamera(kCameraId, camera, prior));
   camera_ = camera;
+  prior_camera_ = camera;
   camera_known_ = true;
   model_.cameras[kCameraId] = ModelCamera{kCameraId, camera_};
   Progress("camera " + camera_.model + " " + camera_.ParamsString() + " (" +
@@ -294,6 +357,7 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path,
   result.num_keypoints = static_cast<int>(shot->features.keypoints.size());
   result.extraction_s = extraction_s;
   ids_by_name_[name] = shot->image_id;
+  retrieval_->Add(shot->image_id, &shot->features.descriptors);
   shots_[shot->image_id] = std::move(shot);
   ++next_image_id_;
   Progress("added " + name + ": " + std::to_string(result.num_keypoints) + " keypoints");
@@ -469,6 +533,42 @@ std::vector<std::string> IncrementalSfm::RegisteredImages() const {
   return names;
 }
 
+std::vector<std::string> IncrementalSfm::Retrieve(const std::string& name, int max_results,
+                                                  bool registered_only) const {
+  std::vector<std::string> names;
+  const Shot* shot = FindShot(name);
+  if (!shot || max_results <= 0) return names;
+  for (const auto& [id, score] : retrieval_->Query(shot->image_id, -1)) {
+    const Shot& other = *shots_.at(id);
+    if ((registered_only && !other.registered) || FindPair(shot->image_id, id)) continue;
+    names.push_back(other.name);
+    if (static_cast<int>(names.size()) >= max_results) break;
+  }
+  return names;
+}
+
+bool IncrementalSfm::SelfCalibrationDue() {
+  if (self_calibration_due_) return true;
+  const SelfCalibrationOptions& rule = options_.self_calibration;
+  if (static_cast<int>(model_.images.size()) < rule.min_registered) return false;
+  std::vector<Eigen::Vector3d> directions;
+  for (const auto& [id, image] : model_.images) directions.push_back(ViewingDirection(image.cam_from_world));
+  const double min_cos = std::cos(rule.min_view_spread_deg * M_PI / 180.0);
+  for (size_t a = 0; a < directions.size() && !self_calibration_due_; ++a)
+    for (size_t b = a + 1; b < directions.size() && !self_calibration_due_; ++b)
+      self_calibration_due_ = directions[a].dot(directions[b]) <= min_cos;
+  return self_calibration_due_;
+}
+
+IntrinsicsReport IncrementalSfm::Intrinsics() const {
+  const CameraIntrinsics& current = model_.cameras.count(kCameraId) ? model_.cameras.at(kCameraId).intrinsics : camera_;
+  return MakeIntrinsicsReport(prior_camera_, current, options_.known_intrinsics.has_value(), intrinsics_refined_);
+}
+
+ModelQuality IncrementalSfm::Quality(const ModelQualityOptions& options) const {
+  return AssessModel(model_, Intrinsics(), options);
+}
+
 bool IncrementalSfm::GlobalAdjustDue() const {
   return options_.global_ba_every > 0 && registrations_since_global_ >= options_.global_ba_every;
 }
@@ -607,11 +707,83 @@ bool IncrementalSfm::TryMergePoints(point3D_id_t keep, point3D_id_t merge) {
   return true;
 }
 
+const IncrementalSfm::InitStats& IncrementalSfm::InitStatsOf(Pair* pair) const {
+  if (pair->init) return *pair->init;
+  const Shot& reference = *shots_.at(pair->image_id1);
+  const Shot& other = *shots_.at(pair->image_id2);
+  const double focal = SfmMeanFocal(camera_);
+  InitStats stats;
+  std::vector<double> angles;
+  stats.points = TriangulateInitPoints(reference.normalized, other.normalized, pair->geometry,
+                                       options_.max_reprojection_error_px / focal, &angles);
+  // 0 without points (not NaN): a rejection reports 0°.
+  stats.median_angle_deg = angles.empty() ? 0.0 : Median(std::move(angles)) * kRadToDeg;
+  stats.homography_ratio = HomographyInlierRatio(reference.normalized, other.normalized, pair->geometry.inliers,
+                                                 focal, options_.two_view.max_error_px);
+  pair->init = std::move(stats);
+  return *pair->init;
+}
+
+bool IncrementalSfm::InitQualifies(const InitStats& stats, int min_inliers, double min_angle_deg) const {
+  return static_cast<int>(stats.points.size()) >= min_inliers / 2 && stats.median_angle_deg >= min_angle_deg &&
+         stats.homography_ratio <= options_.init_max_homography_ratio;
+}
+
+IncrementalSfm::Pair* IncrementalSfm::FindInitialPair(int min_inliers, double min_angle_deg) {
+  // COLMAP's FindFirstInitialImage: shots by their inlier matches to the
+  // other waiting shots, most first; FindSecondInitialImage: the first
+  // shot's partners by the pair's inliers; the first pair whose two-view
+  // geometry qualifies starts the model.
+  std::map<image_id_t, int> correspondences;
+  for (const auto& [key, pair] : pairs_) {
+    if (!pair->geometry.verified || shots_.at(key.first)->registered || shots_.at(key.second)->registered) continue;
+    const int inliers = static_cast<int>(pair->geometry.inliers.size());
+    correspondences[key.first] += inliers;
+    correspondences[key.second] += inliers;
+  }
+  std::vector<std::pair<int, image_id_t>> first;
+  for (const auto& [id, count] : correspondences) first.push_back({count, id});
+  std::stable_sort(first.begin(), first.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (const auto& [count, first_id] : first) {
+    std::vector<std::pair<int, Pair*>> second;
+    for (image_id_t partner_id : shots_.at(first_id)->partners) {
+      Pair* pair = FindPair(first_id, partner_id);
+      const int inliers = static_cast<int>(pair->geometry.inliers.size());
+      if (pair->geometry.verified && !shots_.at(partner_id)->registered && inliers >= min_inliers)
+        second.push_back({inliers, pair});
+    }
+    std::stable_sort(second.begin(), second.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (const auto& [inliers, pair] : second)
+      if (InitQualifies(InitStatsOf(pair), min_inliers, min_angle_deg)) return pair;
+  }
+  return nullptr;
+}
+
+Status IncrementalSfm::StartModel(Pair* pair) {
+  // The earlier shot (lower id) defines the world frame; the other is at unit baseline.
+  Shot* reference = shots_.at(pair->image_id1).get();
+  Shot* other = shots_.at(pair->image_id2).get();
+  const InitStats& stats = InitStatsOf(pair);
+  const Rigid3d identity;
+  const Rigid3d& other_from_reference = pair->geometry.cam2_from_cam1;
+  const Eigen::Vector3d center_other = CameraCenter(other_from_reference);
+  AddToModel(reference, identity);
+  AddToModel(other, other_from_reference);
+  for (const InitPoint& p : stats.points) {
+    if (TriangulationAngle(Eigen::Vector3d::Zero(), center_other, p.xyz) < options_.min_tri_angle_deg / kRadToDeg)
+      continue;
+    AddPoint(p.xyz, {{reference->image_id, p.idx1}, {other->image_id, p.idx2}});
+  }
+  pending_pairs_.erase(PairKey(reference->image_id, other->image_id));
+  gauge_pose_image_ = reference->image_id;
+  gauge_scale_image_ = other->image_id;
+  registrations_since_global_ = 0;
+  return AdjustInProcess(AdjustScope::kGlobal);
+}
+
 StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
   RegisterResult result;
   result.outcome = RegisterOutcome::kWaitingForBaseline;
-  const double focal = SfmMeanFocal(camera_);
-  const double min_angle = options_.init_min_tri_angle_deg / kRadToDeg;
 
   // Candidates: verified pairs with earlier (unregistered) shots, most inliers first.
   std::vector<std::pair<int, image_id_t>> candidates;
@@ -636,66 +808,61 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
     int good_points = 0;
   };
   std::optional<Rejection> first_rejection;
+  Pair* chosen = nullptr;
   for (const auto& [inliers, partner_id] : candidates) {
-    Shot* partner = shots_.at(partner_id).get();
-    const Pair& pair = *FindPair(shot->image_id, partner_id);
-    // The earlier shot defines the world frame.
-    const Rigid3d shot_from_partner =
-        pair.image_id1 == partner_id ? pair.geometry.cam2_from_cam1 : pair.geometry.cam2_from_cam1.Inverse();
-    const Rigid3d identity;
-    const std::vector<FeatureMatch> matches = OrientedInliers(pair, partner_id);
-    struct Candidate {
-      Eigen::Vector3d xyz;
-      uint32_t idx_partner, idx_shot;
-    };
-    std::vector<Candidate> points;
-    std::vector<double> angles;
-    const double max_error = options_.max_reprojection_error_px / focal;
-    const Eigen::Vector3d center_partner = Eigen::Vector3d::Zero();
-    const Eigen::Vector3d center_shot = CameraCenter(shot_from_partner);
-    for (const FeatureMatch& m : matches) {
-      const Eigen::Vector2d& x1 = partner->normalized[m.idx1];
-      const Eigen::Vector2d& x2 = shot->normalized[m.idx2];
-      const std::optional<Eigen::Vector3d> X = TriangulatePoint(identity, shot_from_partner, x1, x2);
-      if (!X) continue;
-      const Eigen::Vector3d p2 = shot_from_partner * *X;
-      if (X->z() <= 0.0 || p2.z() <= 0.0) continue;
-      if ((X->head<2>() / X->z() - x1).norm() > max_error || (p2.head<2>() / p2.z() - x2).norm() > max_error) continue;
-      angles.push_back(TriangulationAngle(center_partner, center_shot, *X));
-      points.push_back({*X, m.idx1, m.idx2});
+    Pair* pair = FindPair(shot->image_id, partner_id);
+    const InitStats& stats = InitStatsOf(pair);
+    if (InitQualifies(stats, options_.init_min_num_inliers, options_.init_min_tri_angle_deg)) {
+      chosen = pair;
+      break;
     }
-    // 0 without points (not NaN): the rejection below reports 0°.
-    const double median_angle = angles.empty() ? 0.0 : Median(std::move(angles));
-    const double homography_ratio =
-        HomographyInlierRatio(partner->normalized, shot->normalized, matches, focal, options_.two_view.max_error_px);
-    const bool enough_points = static_cast<int>(points.size()) >= options_.init_min_num_inliers / 2;
-    if (!enough_points || median_angle < min_angle || homography_ratio > options_.init_max_homography_ratio) {
-      if (!first_rejection)
-        first_rejection =
-            Rejection{partner->name, median_angle * kRadToDeg, homography_ratio, static_cast<int>(points.size())};
-      continue;
+    if (!first_rejection)
+      first_rejection = Rejection{shots_.at(partner_id)->name, stats.median_angle_deg, stats.homography_ratio,
+                                  static_cast<int>(stats.points.size())};
+  }
+  // None of its own pairs: the best pair among all waiting shots, with the
+  // thresholds relaxed step by step once enough shots wait.
+  int relaxation = 0;
+  if (!chosen) {
+    const int waiting = static_cast<int>(shots_.size());
+    const int relaxations = waiting >= options_.init_relax_min_shots ? options_.init_relaxations : 0;
+    for (; relaxation <= relaxations && !chosen; ++relaxation) {
+      const double scale = std::ldexp(1.0, -relaxation);
+      const double inlier_scale = options_.init_relax_inliers ? scale : 1.0;
+      chosen = FindInitialPair(std::max(8, static_cast<int>(options_.init_min_num_inliers * inlier_scale)),
+                               options_.init_min_tri_angle_deg * scale);
+      if (chosen) break;
     }
+  }
 
-    // Start the model: the partner at the origin, this shot at unit baseline.
-    AddToModel(partner, identity);
-    AddToModel(shot, shot_from_partner);
-    for (const Candidate& c : points) {
-      if (TriangulationAngle(center_partner, center_shot, c.xyz) < options_.min_tri_angle_deg / kRadToDeg) continue;
-      AddPoint(c.xyz, {{partner_id, c.idx_partner}, {shot->image_id, c.idx_shot}});
+  if (chosen) {
+    const InitStats stats = InitStatsOf(chosen);
+    VS_RETURN_IF_ERROR(StartModel(chosen));
+    Shot* a = shots_.at(chosen->image_id1).get();
+    Shot* b = shots_.at(chosen->image_id2).get();
+    std::string started = "model started from " + a->name + " and " + b->name + ": " +
+                          std::to_string(model_.points3D.size()) + " points, triangulation angle " +
+                          Degrees(stats.median_angle_deg);
+    if (relaxation > 0)
+      started += std::string(options_.init_relax_inliers ? " (thresholds halved " : " (angle threshold halved ") +
+                 std::to_string(relaxation) + "x: no pair had " +
+                 std::to_string(options_.init_min_num_inliers) + " inliers at " +
+                 Degrees(options_.init_min_tri_angle_deg) + ")";
+    if (shot->registered) {
+      result.outcome = RegisterOutcome::kInitialized;
+      result.partner_name = a == shot ? b->name : a->name;
+      result.also_registered = {result.partner_name};
+      result.num_inliers = static_cast<int>(chosen->geometry.inliers.size());
+      result.triangulation_angle_deg = stats.median_angle_deg;
+      result.message = started;
+      return result;
     }
-    pending_pairs_.erase(PairKey(partner_id, shot->image_id));
-    gauge_pose_image_ = partner_id;
-    gauge_scale_image_ = shot->image_id;
-    registrations_since_global_ = 0;
-    VS_RETURN_IF_ERROR(AdjustInProcess(AdjustScope::kGlobal));
-    result.outcome = RegisterOutcome::kInitialized;
-    result.partner_name = partner->name;
-    result.num_inliers = inliers;
-    result.triangulation_angle_deg = median_angle * kRadToDeg;
-    result.message = "model started from " + partner->name + " and " + shot->name + ": " +
-                     std::to_string(model_.points3D.size()) + " points, triangulation angle " +
-                     Degrees(result.triangulation_angle_deg);
-    return result;
+    // A pair of other waiting shots started the model: place this one in it.
+    StatusOr<RegisterResult> registered = TryRegister(shot);
+    if (!registered.ok()) return registered;
+    registered->also_registered = {a->name, b->name};
+    registered->message = started + "; " + registered->message;
+    return registered;
   }
 
   if (first_rejection) {
@@ -1030,7 +1197,7 @@ Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
     config.all_points = true;
     ba_options = options_.global_ba;
     ba_options.refine_intrinsics =
-        !options_.known_intrinsics && options_.refine_unknown_intrinsics && model_.images.size() >= 3;
+        !options_.known_intrinsics && options_.refine_unknown_intrinsics && SelfCalibrationDue();
   } else {
     if (!model_.images.count(last_registered_)) return Status::Ok();
     // The newest shot and the shots sharing the most points with it.
@@ -1060,6 +1227,7 @@ Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
   if (scope == AdjustScope::kGlobal) {
     registrations_since_global_ = 0;
     if (ba_options.refine_intrinsics) {
+      intrinsics_refined_ = true;
       camera_.params = model_.cameras.at(kCameraId).intrinsics.params;
       for (auto& [id, shot] : shots_) UpdateNormalized(shot.get());
     }
@@ -1087,7 +1255,7 @@ Status IncrementalSfm::AdjustWithColmap() {
     return Status(StatusCode::kIoError,
                   "cannot create " + output.string() + ": " + ec.message() + "; check the workspace is writable");
   VS_RETURN_IF_ERROR(WriteSparseModel(model_, input.string(), ModelFormat::kBinary));
-  const bool refine = !options_.known_intrinsics && options_.refine_unknown_intrinsics;
+  const bool refine = !options_.known_intrinsics && options_.refine_unknown_intrinsics && SelfCalibrationDue();
   ColmapRunner runner(options_.colmap);
   StatusOr<ColmapRunResult> run = runner.Run({"bundle_adjuster", "--input_path", input.string(), "--output_path",
                                               output.string(), "--BundleAdjustment.refine_focal_length",
@@ -1119,6 +1287,7 @@ Status IncrementalSfm::AdjustWithColmap() {
   for (auto& [id, image] : model_.images) image.cam_from_world = adjusted->images.at(id).cam_from_world;
   for (auto& [id, point] : model_.points3D) point.xyz = adjusted->points3D.at(id).xyz;
   if (refine) {
+    intrinsics_refined_ = true;
     model_.cameras.at(kCameraId).intrinsics.params = adjusted->cameras.at(kCameraId).intrinsics.params;
     camera_.params = model_.cameras.at(kCameraId).intrinsics.params;
     for (auto& [id, shot] : shots_) UpdateNormalized(shot.get());
@@ -1185,6 +1354,7 @@ Status IncrementalSfm::Remove(const std::string& name) {
     pending_pairs_.erase(PairKey(id, partner_id));
   }
   ids_by_name_.erase(name);
+  retrieval_->Remove(id);
   shots_.erase(id);
   Progress("removed " + name);
   return Status::Ok();

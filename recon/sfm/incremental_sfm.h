@@ -39,8 +39,28 @@
 #include "recon/sfm/database.h"
 #include "recon/sfm/features.h"
 #include "recon/sfm/geometry.h"
+#include "recon/sfm/model_quality.h"
+#include "recon/sfm/retrieval.h"
 
 namespace viewsphere {
+
+// Self-calibration as COLMAP's mapper does it: intrinsics from EXIF or no
+// prior become one focal (fx = fy) and radial distortion, the principal point
+// at the image centre and never refined. COLMAP refines focal and distortion
+// in every bundle adjustment from the first pair on (its local adjustment
+// freezes them once the model holds images outside the local bundle); here
+// they move only in global adjustments, and only once the views constrain
+// them: a focal fitted to a few shots from nearly one direction trades off
+// with depth (issue 11's drift).
+struct SelfCalibrationOptions {
+  // SIMPLE_RADIAL (f, cx, cy, k) or RADIAL (f, cx, cy, k1, k2).
+  std::string model = "SIMPLE_RADIAL";
+  // Refined only once at least this many shots are registered ...
+  int min_registered = 5;
+  // ... and two of them look in directions at least this far apart (degrees).
+  double min_view_spread_deg = 20.0;
+  Status Check() const;
+};
 
 struct IncrementalSfmOptions {
   // Folder for database.db, colmap/ (logs, bundle_adjuster input and
@@ -58,6 +78,8 @@ struct IncrementalSfmOptions {
   // Refine unknown intrinsics (focal and distortion, not the principal
   // point) in global bundle adjustment.
   bool refine_unknown_intrinsics = true;
+  // The model of unknown intrinsics and when they are refined.
+  SelfCalibrationOptions self_calibration;
   // A global adjustment is due after this many registrations (see
   // GlobalAdjustDue()); 0 = never due.
   int global_ba_every = 10;
@@ -77,6 +99,26 @@ struct IncrementalSfmOptions {
   // ... and at most this fraction of the inliers explained by a homography
   // (planar scene or rotation about the camera centre).
   double init_max_homography_ratio = 0.9;
+  // When the new shot's own pairs cannot start the model, every verified pair
+  // among the unregistered shots is searched, ranked as COLMAP's mapper ranks
+  // them (first the shot with the most inlier matches to the others, then its
+  // partners by inliers). When no pair qualifies and at least
+  // init_relax_min_shots shots wait, the inlier and angle thresholds are
+  // halved up to this many times (COLMAP's mapper controller relaxes twice).
+  int init_relaxations = 2;
+  // ... (a live person gets the "move sideways" hint for the first shots
+  // instead of a model from a narrow pair).
+  int init_relax_min_shots = 4;
+  // Halve the inlier threshold with the angle, as COLMAP does (false: only the
+  // angle). A trade-off measured on templeSparseRing: shuffled (seed 11), the
+  // halved inliers start the model early from a weak pair and the walk then
+  // registers 16/16 (angle only: the model starts later from a strong pair
+  // but stalls at 4/16); with every second file removed, the halved inliers
+  // start from a 50-inlier pair that carries nothing else (2/8), the angle
+  // only from the one strong pair (3/8; COLMAP keeps no model there).
+  bool init_relax_inliers = true;
+  // Image retrieval over the shots' SIFT descriptors (Retrieve()).
+  RetrievalOptions retrieval;
 
   // Registration: at least this many 2D-3D correspondences to try PnP ...
   int min_correspondences = 20;
@@ -171,6 +213,9 @@ struct RegisterResult {
   double triangulation_angle_deg = 0.0;
   ShotMatchStatistics stats;
   bool global_adjust_due = false;  // see IncrementalSfm::GlobalAdjustDue
+  // Other shots that entered the model in this call: the initial pair's
+  // partner, or both shots of an initial pair found among the waiting shots.
+  std::vector<std::string> also_registered;
 };
 
 struct ImageAddResult {
@@ -234,6 +279,11 @@ class IncrementalSfm {
   // RegisterResult; errors are Status.
   StatusOr<RegisterResult> RegisterNext(const std::string& name);
 
+  // Added shots most similar to `name` by image retrieval (retrieval.h) that
+  // it was not matched with yet, best first, at most `max_results`; only
+  // registered ones when `registered_only`. Empty for an unknown name.
+  std::vector<std::string> Retrieve(const std::string& name, int max_results, bool registered_only) const;
+
   // Triangulates new points from the matches of recently registered shots
   // with registered partners (and pairs matched since), extends and merges tracks.
   Status Triangulate();
@@ -271,6 +321,12 @@ class IncrementalSfm {
   // Path of the COLMAP database.
   std::string DatabasePath() const;
   const SfmTimings& timings() const { return timings_; }
+  // The intrinsics the engine started with and has now, and how far the
+  // focal moved (self-calibration).
+  IntrinsicsReport Intrinsics() const;
+  // Whether the current model can be trusted (track lengths, triangulation
+  // angles, focal change; see recon/sfm/model_quality.h).
+  ModelQuality Quality(const ModelQualityOptions& options = ModelQualityOptions()) const;
   const IncrementalSfmOptions& options() const { return options_; }
 
  private:
@@ -287,6 +343,15 @@ class IncrementalSfm {
   Status SetCamera(int width, int height, const std::string& image_path);
   void UpdateNormalized(Shot* shot) const;
   StatusOr<RegisterResult> TryInitialize(Shot* shot);
+  // Median triangulation angle, homography ratio and well-placed points of a
+  // verified pair (cached in the pair; the lower id is the reference).
+  struct InitStats;
+  const InitStats& InitStatsOf(Pair* pair) const;
+  bool InitQualifies(const InitStats& stats, int min_inliers, double min_angle_deg) const;
+  // COLMAP's initial pair search among the unregistered shots (nullptr when none qualifies).
+  Pair* FindInitialPair(int min_inliers, double min_angle_deg);
+  // Starts the model from a pair: its lower id at the origin, unit baseline.
+  Status StartModel(Pair* pair);
   StatusOr<RegisterResult> TryRegister(Shot* shot);
   // The pose of `shot` from its best verified pair with a registered shot and
   // the baseline length that most `correspondences` (feature, point) agree
@@ -313,6 +378,8 @@ class IncrementalSfm {
   Status AdjustInProcess(AdjustScope scope);
   Status AdjustWithColmap();
   void ChooseGauge();
+  // True once the registered shots constrain unknown intrinsics (see SelfCalibrationOptions).
+  bool SelfCalibrationDue();
   void Progress(const std::string& line) const;
 
   IncrementalSfmOptions options_;
@@ -325,6 +392,9 @@ class IncrementalSfm {
   SparseModel model_;
   CameraIntrinsics camera_;
   bool camera_known_ = false;  // set from options or the first shot
+  CameraIntrinsics prior_camera_;   // camera_ as first set (the prior of self-calibration)
+  bool intrinsics_refined_ = false;  // self-calibrated in at least one global adjustment
+  bool self_calibration_due_ = false;  // sticky: the views have constrained the intrinsics once
   image_id_t next_image_id_ = 1;
   point3D_id_t next_point3D_id_ = 1;
   // Pairs of registered shots not triangulated yet.
@@ -334,6 +404,7 @@ class IncrementalSfm {
   image_id_t gauge_pose_image_ = 0;
   image_id_t gauge_scale_image_ = 0;
   SfmTimings timings_;
+  std::unique_ptr<ImageRetrieval> retrieval_;
 };
 
 }  // namespace viewsphere

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -129,9 +130,11 @@ IncrementalSfm* TempleSequenceTest::sfm_ = nullptr;
 // One pipeline run (ctest starts a process per test, so the checks share one test).
 TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
   ASSERT_NE(sfm_, nullptr);
-  EXPECT_GE(sfm_->NumRegistered(), 13) << "unregistered: " << ::testing::PrintToString(sfm_->UnregisteredImages());
+  // Measured (deterministic, 3 runs): 16/16 registered, 2990 points, rotation error median 0.184° and max 0.307°,
+  // camera centres median 1.44 mm and max 3.19 mm after the similarity alignment. Bounds are ~1.5x those.
+  EXPECT_EQ(sfm_->NumRegistered(), 16) << "unregistered: " << ::testing::PrintToString(sfm_->UnregisteredImages());
   EXPECT_TRUE(sfm_->model().Validate().ok()) << sfm_->model().Validate().ToString();
-  EXPECT_GT(sfm_->model().points3D.size(), 1000u);
+  EXPECT_GT(sfm_->model().points3D.size(), 2400u);
 
   StatusOr<std::map<std::string, MiddleburyCamera>> truth = ReadMiddleburyCameras(kTempleDir + "/templeSR_par.txt");
   ASSERT_TRUE(truth.ok()) << truth.status().ToString();
@@ -140,9 +143,17 @@ TEST_F(TempleSequenceTest, RegistersTheRingAccuratelyAndColmapReadsTheResult) {
   StatusOr<PoseErrors> errors = ComparePoses(ModelPoses(sfm_->model()), reference);
   ASSERT_TRUE(errors.ok()) << errors.status().ToString();
   EXPECT_EQ(errors->num_compared, sfm_->NumRegistered());
-  EXPECT_LE(errors->median_rotation_deg, 1.0);
-  // Camera centres within 1 cm of the truth (the cameras are ~0.55 m away).
-  EXPECT_LE(errors->median_position, 0.01);
+  double max_position = 0.0;
+  for (const auto& [name, position] : errors->position) max_position = std::max(max_position, position);
+  std::printf("temple ring: %d/16 registered, rotation median %.4f deg max %.4f deg, centre median %.5f m max %.5f m, "
+              "%zu points\n",
+              sfm_->NumRegistered(), errors->median_rotation_deg, errors->max_rotation_deg, errors->median_position,
+              max_position, sfm_->model().points3D.size());
+  EXPECT_LE(errors->median_rotation_deg, 0.28);
+  EXPECT_LE(errors->max_rotation_deg, 0.46);
+  // Camera centres (the cameras are ~0.55 m from the temple).
+  EXPECT_LE(errors->median_position, 0.0022);
+  EXPECT_LE(max_position, 0.0048);
   // The intrinsics stayed fixed.
   EXPECT_EQ(sfm_->model().cameras.at(1).intrinsics.params, TempleIntrinsics().params);
   // Every point is seen by at least two registered shots within the threshold.
@@ -327,7 +338,7 @@ TEST_F(TempleOutcomesTest, BlankShotIsNotRegisteredWithZeroKeypoints) {
   EXPECT_EQ(result->stats.num_keypoints, 0);
   EXPECT_EQ(sfm_->StatsFor("blank.png").num_keypoints, 0);
   EXPECT_EQ(result->stats.best_inlier_matches, 0);
-  EXPECT_FALSE(result->message.empty());
+  EXPECT_THAT(result->message, HasSubstr("blank.png matches no shot of the model well (best 0 inlier matches"));
   EXPECT_EQ(sfm_->NumRegistered(), 3);
   EXPECT_EQ(sfm_->model().points3D.size(), points_before);
 }

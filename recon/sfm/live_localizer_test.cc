@@ -10,14 +10,17 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
+#include "recon/sfm/eval.h"
 
 namespace viewsphere {
 namespace {
@@ -137,6 +140,24 @@ class LiveLocalizerTest : public ::testing::Test {
     return (c0 - c1).norm() / (2.0 * std::sin(0.5 * kStepDeg * kDeg));
   }
 
+  // Rotation (degrees) and camera-centre (metres) errors of `estimate`, a pose
+  // in the model's gauge, against the world pose `truth`, through the
+  // similarity that maps the model's ring views onto their rendered poses.
+  static std::pair<double, double> ErrorsAgainstTruth(const Rigid3d& estimate, const Rigid3d& truth) {
+    std::map<std::string, Rigid3d> rendered;
+    for (int v = 0; v < kModelViews; ++v) rendered["view" + std::to_string(v) + ".png"] = RingPose(v * kStepDeg);
+    StatusOr<PoseErrors> ring = ComparePoses(ModelPoses(sfm_->model()), rendered);
+    EXPECT_TRUE(ring.ok()) << ring.status().ToString();
+    if (!ring.ok()) return {1e9, 1e9};
+    const Similarity3d& world_from_model = ring->alignment;
+    const Eigen::Matrix3d cam_from_world =
+        estimate.rotation.toRotationMatrix() * world_from_model.rotation.transpose();
+    const double rotation_deg =
+        Eigen::AngleAxisd(truth.rotation.toRotationMatrix().transpose() * cam_from_world).angle() / kDeg;
+    const double centre_m = (world_from_model.Apply(CameraCenter(estimate)) - CameraCenter(truth)).norm();
+    return {rotation_deg, centre_m};
+  }
+
   static SyntheticWorld* world_;
   static Renderer* renderer_;
   static std::string* dir_;
@@ -190,6 +211,15 @@ TEST_F(LiveLocalizerTest, HeldOutFrameIsPlacedWhereTheEngineRegistersIt) {
   ASSERT_EQ(registered->outcome, RegisterOutcome::kRegistered) << registered->message;
   const Rigid3d engine = sfm_->model().FindImageByName(add->name)->cam_from_world;
   ASSERT_TRUE(sfm_->Remove(add->name).ok());
+
+  // Against the truth, the pose `truth` the frame was rendered from.
+  for (const LivePose* p : {&*pose, &*large}) {
+    const auto [rotation_deg, centre_m] = ErrorsAgainstTruth(p->cam_from_world, truth);
+    std::printf("live pose at %d px: rotation error %.4f deg, centre error %.5f m (%.3f %% of the %.3f m distance)\n",
+                p == &*pose ? kWidth : 960, rotation_deg, centre_m, 100.0 * centre_m / distance_m_, distance_m_);
+    EXPECT_LT(rotation_deg, 0.5) << (p == &*pose ? "640 px" : "960 px");
+    EXPECT_LT(centre_m, 0.02 * distance_m_) << (p == &*pose ? "640 px" : "960 px");
+  }
 
   const double radius = ModelRingRadius();
   for (const LivePose* p : {&*pose, &*large}) {

@@ -1,5 +1,7 @@
 #include "recon/sfm/object_volume.h"
 
+#include "capture/durable_file.h"
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -23,17 +25,7 @@ bool ReadVec(const nlohmann::json& j, Eigen::Vector3d* v) {
 }
 
 Status WriteJsonAtomically(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    if (!out) return Status(StatusCode::kIoError, tmp + ": cannot write (is the folder writable?)");
-    out << j.dump(2) << "\n";
-    if (!out.flush()) return Status(StatusCode::kIoError, tmp + ": write failed (disk full?)");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return Status(StatusCode::kIoError, path + ": rename failed: " + ec.message());
-  return Status::Ok();
+  return WriteFileDurably(path, std::string_view(j.dump(2) + "\n"));
 }
 
 }  // namespace

@@ -34,6 +34,12 @@ viewsphere_add_test(bench_guidance_test
   LIBS viewsphere_capture
   TIMEOUT 300
   CLI)
+# End to end: `viewsphere bench operator` with a tiny budget; its figures parse and add up.
+viewsphere_add_test(bench_operator_test
+  SOURCES bench/operator_bench_test.cc
+  LIBS viewsphere_capture
+  TIMEOUT 300
+  CLI)
 # The catch-all around every subcommand.
 viewsphere_add_test(cli_guard_test
   SOURCES guard_test.cc

@@ -39,6 +39,11 @@ void AddCleanCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("!--no-components", a.keep_central_components, "Keep every connected component");
   cmd->add_option("--seed", a.seed, "RANSAC seed")->capture_default_str();
   cmd->callback([context, session, options] {
+    auto lock = LockSessionForWriting(*session);
+    if (!lock.ok()) {
+      context->exit_code = ReportError(lock.status());
+      return;
+    }
     StatusOr<CleanSessionReport> report = CleanSession(*session, *options, [](const std::string& line) {
       std::fprintf(stderr, "clean: %s\n", line.c_str());
     });

@@ -47,6 +47,11 @@ void AddDenseCommand(CLI::App* app, CommandContext* context) {
       ->transform(CLI::CheckedTransformer(backends, CLI::ignore_case))
       ->option_text("auto|cpu|colmap (default auto)");
   cmd->callback([options, context] {
+    auto lock = LockSessionForWriting(options->session_dir);
+    if (!lock.ok()) {
+      context->exit_code = ReportError(lock.status());
+      return;
+    }
     StatusOr<DenseSummary> summary = RunDenseReconstruction(
         options->session_dir, options->dense, [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
     if (!summary.ok()) {

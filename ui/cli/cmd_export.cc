@@ -17,6 +17,8 @@ struct ExportCommandOptions {
 };
 
 int Run(ExportCommandOptions& o) {
+  auto lock = LockSessionForWriting(o.session_dir);
+  if (!lock.ok()) return ReportError(lock.status());
   StatusOr<ExportFormat> format = ParseExportFormat(o.format);
   if (!format.ok()) return ReportError(format.status());
   ExportOptions options = o.export_options;

@@ -276,6 +276,7 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
     replay.session.loop.guidance.examination.reject_off_hint = *strict;
     replay.session.loop.hints_followed = false;
     replay.session.loop.retry_failed_at_finish = true;
+    replay.session.loop.retry_failed_after_registration = true;
     replay.synchronous = true;
     context->exit_code = RunLoop(context, replay);
   });
@@ -360,6 +361,7 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
       run.session.loop.guidance.examination.reject_off_hint = origin.app.value("strict", false);
       run.session.loop.hints_followed = false;
       run.session.loop.retry_failed_at_finish = true;
+      run.session.loop.retry_failed_after_registration = true;
       run.synchronous = true;
       run.record.interval_s = 0.0;
       if (!origin.app.value("quality_gate", false)) DisableQualityGate(&run.record.quality);
@@ -381,6 +383,7 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
     }
     run.session.loop.hints_followed = false;  // a recording was not taken for our hints
     run.session.loop.retry_failed_at_finish = true;
+    run.session.loop.retry_failed_after_registration = true;
     SessionLoop session(*dir, run.session);
     Status status = session.Start((*store)->header());
     if (status.ok()) status = session.CatchUp(store->get());

@@ -33,6 +33,8 @@ std::string Fixed(double value, int digits) {
 }
 
 int Run(MeasureCommandOptions& o) {
+  auto lock = LockSessionForWriting(o.session_dir);
+  if (!lock.ok()) return ReportError(lock.status());
   MeasureOptions& options = o.measure;
   options.use_exif = !o.no_exif;
   if (o.exif_subject == "center")

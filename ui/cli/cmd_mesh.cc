@@ -25,6 +25,11 @@ void AddMeshCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("!--no-image-colors", options->color_from_images, "Colour vertices from the cloud only");
   cmd->add_option("--threads", options->threads, "Threads (0 = all cores)")->capture_default_str();
   cmd->callback([context, session, options] {
+    auto lock = LockSessionForWriting(*session);
+    if (!lock.ok()) {
+      context->exit_code = ReportError(lock.status());
+      return;
+    }
     StatusOr<MeshSessionReport> report = MeshSession(*session, *options, [](const std::string& line) {
       std::fprintf(stderr, "mesh: %s\n", line.c_str());
     });

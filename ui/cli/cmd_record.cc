@@ -30,9 +30,9 @@ void PrintSummary(const RecordSummary& summary) {
     }
     line += ")";
   }
-  if (!summary.bad_inputs.empty())
-    line += "; " + std::to_string(summary.bad_inputs.size()) + " unreadable input file" +
-            (summary.bad_inputs.size() == 1 ? "" : "s");
+  if (summary.bad_input_count > 0)
+    line += "; " + std::to_string(summary.bad_input_count) + " unreadable input file" +
+            (summary.bad_input_count == 1 ? "" : "s");
   if (summary.interrupted) line += "; stopped early, the session is saved";
   PrintLine(stdout, line);
 }

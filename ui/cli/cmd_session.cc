@@ -81,7 +81,7 @@ void AddSessionCommand(CLI::App* app, CommandContext* context) {
   auto options = std::make_shared<SessionInfoOptions>();
   CLI::App* info = cmd->add_subcommand(
       "info",
-      "Print a session's camera, intrinsics and shots, and check it: every shot file present, decodable and\n"
+      "Print a session's camera, intrinsics and shots, and check it: every shot file present, a whole JPEG and\n"
       "unchanged, journal and manifest in agreement. Exits non-zero naming the problem if it is damaged.");
   info->add_option("dir", options->dir, "session folder")->required();
   info->add_flag("--json", options->json, "print one JSON object");

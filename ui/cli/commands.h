@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "capture/durable_file.h"
 #include "capture/source_registry.h"
 #include "ui/session/session_loop.h"
 
@@ -32,6 +33,13 @@ void AddExportCommand(CLI::App* app, CommandContext* context);
 
 // `viewsphere resume` of a demo session (cmd_demo.cc).
 int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);
+
+// Takes SESSION/.lock for a command that writes into a session after the SfM
+// (dense, clean, mesh, measure, export), for as long as the result is held:
+// kBusy naming the session and the holder while another viewsphere process
+// writes it (the command then touches nothing); a null lock when `dir` is not
+// a folder, so that the command reports that in its own words.
+StatusOr<std::unique_ptr<SessionLock>> LockSessionForWriting(const std::string& dir);
 
 // Prints "viewsphere: <message>" to stderr and returns the exit code for it.
 int ReportError(const Status& status);

@@ -1,5 +1,6 @@
 // viewsphere: guided capture assistant for image-based 3D modeling.
 #include <cstdio>
+#include <filesystem>
 
 #include <CLI/CLI.hpp>
 
@@ -22,6 +23,12 @@ int ReportError(const Status& status) {
     case StatusCode::kIoError: return 5;
     default: return 1;
   }
+}
+
+StatusOr<std::unique_ptr<SessionLock>> LockSessionForWriting(const std::string& dir) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return std::unique_ptr<SessionLock>();
+  return SessionLock::Acquire(dir);
 }
 
 }  // namespace viewsphere

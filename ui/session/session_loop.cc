@@ -175,11 +175,14 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
   ShotOutcome outcome;
   if (result.ok()) {
     outcome = *result;
+    // The loop never saw the unreadable shots: number as the session does.
+    outcome.shot += unreadable_;
   } else {
     // A shot the engine cannot read is a failed shot, not the end of the session.
     const StatusCode code = result.status().code();
     if (code != StatusCode::kCorrupt && code != StatusCode::kInvalidArgument && code != StatusCode::kNotFound)
       return result.status();
+    ++unreadable_;
     outcome.shot = shots_processed_;
     outcome.name = NameOf(shot);
     outcome.file = PathOf(shot);
@@ -188,6 +191,7 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
     outcome.hint = outcome.next_hint = after.report.hint;
     outcome.num_registered = after.num_registered;
   }
+  shot_numbers_[outcome.name] = outcome.shot;
   latencies_ms_.push_back(outcome.latency_ms);
   if (outcome.state == ShotState::kFailed)
     ++failed_by_triage_[outcome.triage ? FailureReasonName(*outcome.triage) : "unreadable"];
@@ -233,7 +237,8 @@ Status SessionLoop::Finish(SessionStore* store) {
   const std::string model_dir = (fs::path(session_dir_) / "model").string();
   if (!options_.json) Print("final adjustment and model ...");
   Status finished = loop_->Finish(model_dir);
-  for (const ShotOutcome& outcome : loop_->retried()) {
+  for (ShotOutcome outcome : loop_->retried()) {
+    if (auto number = shot_numbers_.find(outcome.name); number != shot_numbers_.end()) outcome.shot = number->second;
     if (store != nullptr)
       for (const ShotRecord& shot : store->shots())
         if (NameOf(shot) == outcome.name) VS_RETURN_IF_ERROR(store->UpdateShotStatus(shot.id, ShotStatus::kRegistered, ""));
@@ -247,17 +252,38 @@ Status SessionLoop::Finish(SessionStore* store) {
   }
   const GuidanceReport& report = loop_->report();
   if (options_.json) {
-    nlohmann::json summary = {{"shots", loop_->NumShots()},
+    nlohmann::json summary = {{"shots", loop_->NumShots() + unreadable_},
                               {"registered", loop_->NumRegistered()},
                               {"complete", loop_->Complete()},
                               {"model", loop_->NumRegistered() >= 2 ? nlohmann::json(EscapeNonUtf8(model_dir)) : nlohmann::json(nullptr)}};
     if (!finished.ok()) summary["error"] = finished.ToString();
+    if (loop_->NumRegistered() >= 2) {
+      const ModelQuality quality = loop_->sfm().Quality();
+      const IntrinsicsReport& k = quality.intrinsics;
+      summary["intrinsics"] = {{"model", k.current.model},          {"params", k.current.params},
+                               {"prior_params", k.prior.params},     {"prior_source", k.prior.source},
+                               {"fixed", k.fixed},                   {"refined", k.refined},
+                               {"focal_change", k.focal_change}};
+      summary["quality"] = {{"mean_track_length", quality.mean_track_length},
+                            {"median_tri_angle_deg", quality.median_tri_angle_deg},
+                            {"small_angle_fraction", quality.small_angle_fraction},
+                            {"rms_reprojection_px", quality.rms_reprojection_px},
+                            {"suspicious", quality.suspicious},
+                            {"warnings", quality.warnings}};
+    }
     Print(nlohmann::json({{"summary", summary}}).dump());
   } else {
     Print(DescribeCoverage(report, options_.loop.guidance.hints));
-    Print(std::to_string(loop_->NumRegistered()) + " of " + std::to_string(loop_->NumShots()) + " shots registered; " +
+    Print(std::to_string(loop_->NumRegistered()) + " of " + std::to_string(loop_->NumShots() + unreadable_) +
+          " shots registered; " +
           (loop_->Complete() ? "the object is completely covered" : report.verdict.message));
     if (finished.ok()) Print("model: " + model_dir);
+    if (loop_->NumRegistered() >= 2) {
+      // What the model rests on: a low reprojection error alone does not show a wrong model.
+      const ModelQuality quality = loop_->sfm().Quality();
+      Print("intrinsics: " + quality.intrinsics.Describe());
+      Print(quality.Describe());
+    }
   }
   return finished;
 }

@@ -99,6 +99,11 @@ class SessionLoop {
   SessionLoopOptions options_;
   std::unique_ptr<CaptureLoop> loop_;
   int shots_processed_ = 0;
+  // Shots the loop could not read (failed outcomes it never saw): the
+  // session numbers and counts them, the loop does not.
+  int unreadable_ = 0;
+  // The session's number of each shot by name, for the final retry's lines.
+  std::map<std::string, int> shot_numbers_;
   std::map<std::string, int> failed_by_triage_;
   std::map<std::string, int> rejected_by_finding_;
   std::vector<double> latencies_ms_;
