@@ -320,17 +320,23 @@ StatusOr<ObjectVolume> CaptureLoop::Volume() const {
   return volume;
 }
 
+StatusOr<RegisterResult> CaptureLoop::RegisterAgain(Shot* shot) {
+  StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot->name);
+  if (!registered.ok() || registered->outcome != RegisterOutcome::kRegistered) return registered;
+  if (options_.max_rematch_partners > 0) VS_RETURN_IF_ERROR(Rematch(shot->name));
+  VS_RETURN_IF_ERROR(UpdateModel());
+  shot->state = ShotState::kRegistered;
+  return registered;
+}
+
 Status CaptureLoop::RetryUnregistered(std::vector<std::string>* registered_names) {
   for (bool progress = true; progress;) {
     progress = false;
     for (Shot& shot : shots_) {
       if (shot.state != ShotState::kFailed && shot.state != ShotState::kWaiting) continue;
-      StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot.name);
+      StatusOr<RegisterResult> registered = RegisterAgain(&shot);
       if (!registered.ok()) return registered.status();
       if (registered->outcome != RegisterOutcome::kRegistered) continue;
-      if (options_.max_rematch_partners > 0) VS_RETURN_IF_ERROR(Rematch(shot.name));
-      VS_RETURN_IF_ERROR(UpdateModel());
-      shot.state = ShotState::kRegistered;
       registered_names->push_back(shot.name);
       progress = true;
     }
@@ -363,12 +369,9 @@ Status CaptureLoop::RetryFailed() {
             std::find(partners.begin(), partners.end(), name) == partners.end())
           partners.push_back(name);
       if (!partners.empty()) VS_RETURN_IF_ERROR(sfm_.Match(shot.name, partners));
-      StatusOr<RegisterResult> registered = sfm_.RegisterNext(shot.name);
+      StatusOr<RegisterResult> registered = RegisterAgain(&shot);
       if (!registered.ok()) return registered.status();
       if (registered->outcome != RegisterOutcome::kRegistered) continue;
-      if (options_.max_rematch_partners > 0) VS_RETURN_IF_ERROR(Rematch(shot.name));
-      VS_RETURN_IF_ERROR(UpdateModel());
-      shot.state = ShotState::kRegistered;
       progress = true;
       report_ = Analyze(View(), options_.guidance, &state_);
       ShotOutcome outcome;

@@ -169,6 +169,9 @@ class CaptureLoop {
   // The second round of matches of a shot registered by PnP (see max_rematch_partners).
   Status Rematch(const std::string& name);
   Status RetryFailed();
+  // RegisterNext of a failed or waiting shot; when it registers, its second
+  // round of matches, the model update and its new state follow.
+  StatusOr<RegisterResult> RegisterAgain(Shot* shot);
   // retry_failed_after_registration: registers the failed and waiting shots
   // that now can; their names go to `registered`.
   Status RetryUnregistered(std::vector<std::string>* registered);
