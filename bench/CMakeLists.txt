@@ -27,6 +27,9 @@ viewsphere_add_bench(bench_live_pose viewsphere_recon_sfm viewsphere_fixtures CL
 # Accuracy/completeness/F-score and time per view on the synthetic world and
 # templeSparseRing. See docs/dense.md.
 viewsphere_add_bench(bench_dense viewsphere_recon_dense viewsphere_fixtures_session CLI11::CLI11)
+# Octree visual hull and its mesh: time vs views, image size, depth (analytic
+# sphere masks). See docs/hull.md.
+viewsphere_add_bench(bench_hull viewsphere_recon_hull Open3D::Open3D CLI11::CLI11)
 # Cleanup shares and Poisson accuracy on the synthetic world. See docs/cleanup.md.
 viewsphere_add_bench(bench_cleanup viewsphere_fixtures_session viewsphere_recon_cloud CLI11::CLI11)
 # Relative error of the object's height per scale source: synthetic world

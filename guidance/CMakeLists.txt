@@ -10,6 +10,7 @@ add_library(viewsphere_guidance STATIC
   triage.cc
   pair_selection.cc
   guidance.cc
+  auto_shoot.cc
   capture_loop.cc
   shot_worker.cc
 )
@@ -25,6 +26,7 @@ viewsphere_add_test(guidance_test
     triage_test.cc
     pair_selection_test.cc
     guidance_test.cc
+    auto_shoot_test.cc
   LIBS viewsphere_guidance
   TIMEOUT 60)
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -14,6 +15,7 @@
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "guidance/shot_worker.h"
+#include "recon/sfm/eval.h"
 
 namespace viewsphere {
 namespace {
@@ -26,6 +28,8 @@ class CaptureLoopTest : public ::testing::Test {
     dir_ = new std::string(::testing::TempDir() + "/capture_loop_test_" + std::to_string(::getpid()));
     fs::create_directories(*dir_ + "/images");
     const SyntheticWorld world{SyntheticSceneOptions()};
+    object_bounds_ = new Eigen::AlignedBox3d(world.ObjectBounds());
+    true_poses_ = new std::map<std::string, Rigid3d>();
     auto renderer = Renderer::Create();
     ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
     intrinsics_ = new CameraIntrinsics();
@@ -42,7 +46,9 @@ class CaptureLoopTest : public ::testing::Test {
       const double az = i * 20.0 * M_PI / 180.0, el = 20.0 * M_PI / 180.0;
       const Eigen::Vector3d eye = bounds.center() + distance * Eigen::Vector3d(std::cos(el) * std::cos(az),
                                                                                std::cos(el) * std::sin(az), std::sin(el));
-      auto result = (*renderer)->Render(world, *intrinsics_, LookAt(eye, bounds.center(), Eigen::Vector3d::UnitZ()), render);
+      const Rigid3d cam_from_world = LookAt(eye, bounds.center(), Eigen::Vector3d::UnitZ());
+      (*true_poses_)["view_" + std::to_string(i) + ".png"] = cam_from_world;
+      auto result = (*renderer)->Render(world, *intrinsics_, cam_from_world, render);
       ASSERT_TRUE(result.ok());
       ASSERT_TRUE(cv::imwrite(Image(i), result->image));
     }
@@ -51,6 +57,8 @@ class CaptureLoopTest : public ::testing::Test {
     fs::remove_all(*dir_);
     delete dir_;
     delete intrinsics_;
+    delete object_bounds_;
+    delete true_poses_;
   }
   static std::string Image(int i) { return *dir_ + "/images/view_" + std::to_string(i) + ".png"; }
   static CaptureLoopOptions Options(const std::string& workspace) {
@@ -62,9 +70,13 @@ class CaptureLoopTest : public ::testing::Test {
   }
   static std::string* dir_;
   static CameraIntrinsics* intrinsics_;
+  static Eigen::AlignedBox3d* object_bounds_;          // world frame, metres
+  static std::map<std::string, Rigid3d>* true_poses_;  // cam_from_world of each render
 };
 std::string* CaptureLoopTest::dir_ = nullptr;
 CameraIntrinsics* CaptureLoopTest::intrinsics_ = nullptr;
+Eigen::AlignedBox3d* CaptureLoopTest::object_bounds_ = nullptr;
+std::map<std::string, Rigid3d>* CaptureLoopTest::true_poses_ = nullptr;
 
 TEST_F(CaptureLoopTest, ReplayRegistersTheRingWithinThePartnerCaps) {
   CaptureLoopOptions options = Options("replay");
@@ -86,10 +98,40 @@ TEST_F(CaptureLoopTest, ReplayRegistersTheRingWithinThePartnerCaps) {
   }
   EXPECT_EQ(loop.NumRegistered(), 8);
   EXPECT_EQ(loop.StateOf("view_0.png"), ShotState::kRegistered);
-  // The object volume holds the points near the centre and is oriented z-up.
+  // The object volume, taken to the world by the similarity that aligns the
+  // model's cameras with the true ones: its z is the world's up, its centre
+  // is the object's, and its box holds the object's box without being much
+  // larger (the volume dense and cleanup work in).
   auto volume = loop.Volume();
   ASSERT_TRUE(volume.ok()) << volume.status().ToString();
-  EXPECT_TRUE(volume->Contains(volume->center));
+  auto errors = ComparePoses(ModelPoses(loop.sfm().model()), *true_poses_);
+  ASSERT_TRUE(errors.ok()) << errors.status().ToString();
+  const Similarity3d& world_from_model = errors->alignment;
+  const Eigen::Vector3d up = world_from_model.rotation * volume->model_from_object.col(2);
+  EXPECT_LT(std::acos(std::min(1.0, up.z())) * 180.0 / M_PI, 3.0) << up.transpose();
+  const Eigen::Vector3d object_size = object_bounds_->sizes();
+  const Eigen::Vector3d center_error = world_from_model.Apply(volume->center) - object_bounds_->center();
+  EXPECT_LT(center_error.norm(), 0.15 * object_size.norm()) << center_error.transpose();
+  Eigen::AlignedBox3d volume_in_world;  // the volume's box, axis-aligned in the world
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d x((corner & 1) ? volume->box_max.x() : volume->box_min.x(),
+                            (corner & 2) ? volume->box_max.y() : volume->box_min.y(),
+                            (corner & 4) ? volume->box_max.z() : volume->box_min.z());
+    volume_in_world.extend(world_from_model.Apply(volume->center + volume->model_from_object * x));
+  }
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d x_world = object_bounds_->corner(static_cast<Eigen::AlignedBox3d::CornerType>(corner));
+    const Eigen::Vector3d x_model =
+        world_from_model.rotation.transpose() * (x_world - world_from_model.translation) / world_from_model.scale;
+    EXPECT_TRUE(volume->Contains(x_model, 0.05)) << "object corner " << x_world.transpose() << " outside the volume "
+                                                 << volume_in_world.min().transpose() << " .. "
+                                                 << volume_in_world.max().transpose();
+  }
+  const Eigen::Vector3d ratio = volume_in_world.sizes().cwiseQuotient(object_size);
+  std::printf("volume: up %.2f deg from world z, centre %.3f of the object diagonal off, size / object %.2f %.2f %.2f\n",
+              std::acos(std::min(1.0, up.z())) * 180.0 / M_PI, center_error.norm() / object_size.norm(), ratio.x(),
+              ratio.y(), ratio.z());
+  EXPECT_LT(ratio.maxCoeff(), 2.0) << "volume / object size per world axis: " << ratio.transpose();
   ASSERT_TRUE(loop.Finish(*dir_ + "/replay_model").ok());
   EXPECT_TRUE(fs::exists(*dir_ + "/replay_model/images.bin"));
   EXPECT_TRUE(ReadObjectVolume(*dir_ + "/replay_model/object.json").ok());

@@ -36,6 +36,7 @@ import time
 SAVED = re.compile(r"^shot \d+(/\d+)? saved (shots/\d+\.jpg)")
 SYNTHETIC = "synthetic:textured?width=320&height=240&msaa=1"
 SHOTS = 6
+CAPTURE_RESUME_S = 6.0  # a resumed capture runs this long before Ctrl-C
 
 
 def printed_saved(data):
@@ -97,6 +98,29 @@ def record_argv(exe, mode, walk, session):
                 "--no-colmap"]
     return [exe, "capture", "--camera", SYNTHETIC, "--session", session, "--count", str(SHOTS), "--interval",
             "0.05", "--no-colmap"]
+
+
+def resume(exe, mode, session):
+    """Resumes a killed session; (exit code, output). A resumed replay ends with its folder; a resumed
+    capture goes on with its camera until stopped, so it is stopped as a user does, with Ctrl-C
+    (SIGINT), once it has caught up and taken a shot or two."""
+    argv = [exe, "resume", session, "--no-colmap"]
+    if mode == "replay":
+        r = run(argv, 300)
+        return r.returncode, r.stderr
+    child, collect = start_on_terminal(argv)
+    deadline = time.monotonic() + CAPTURE_RESUME_S
+    while time.monotonic() < deadline and child.poll() is None:
+        time.sleep(0.1)
+    if child.poll() is None:
+        os.killpg(child.pid, signal.SIGINT)
+    try:
+        code = child.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.pid, signal.SIGKILL)
+        code = child.wait()
+        return code, b"resume ignored Ctrl-C for 120 s: " + collect()
+    return code, collect()
 
 
 def main():
@@ -170,15 +194,15 @@ def main():
                     failures.append(f"{session}: does not re-open after the kill at {delay:.2f} s")
                 if trial % args.resume_every == 0:
                     resume_tried += 1
-                    r = run([exe, "resume", session, "--no-colmap"], 300)
+                    code, err = resume(exe, mode, session)
                     ok_after, files_after = session_info(exe, session)
                     # A resume may fail for the SfM (a static camera registers nothing), never for the session.
-                    damaged = r.returncode == 4 or b"being written" in r.stderr
+                    damaged = code == 4 or b"being written" in err
                     if ok_after and not damaged:
                         resumed += 1
                     else:
-                        failures.append(f"{session}: resume exit {r.returncode}: "
-                                        f"{r.stderr.decode('utf-8', 'replace')[-300:]}")
+                        failures.append(f"{session}: resume exit {code}: "
+                                        f"{err.decode('utf-8', 'replace')[-300:]}")
                     missing |= printed - files_after
                 if missing:
                     failures.append(f"{session}: printed as saved but lost: {sorted(missing)}")

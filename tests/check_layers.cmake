@@ -16,6 +16,7 @@ set(rooms
   recon/sfm
   recon/cloud
   recon/dense
+  recon/hull
   recon/measure
   guidance
   ui/session
@@ -31,7 +32,8 @@ set(allow_fixtures         capture fixtures)
 set(allow_recon/sfm        capture recon/sfm)
 set(allow_recon/cloud      capture recon/sfm recon/cloud)
 set(allow_recon/dense      capture recon/sfm recon/cloud recon/dense)
-set(allow_recon/measure    capture recon/sfm recon/cloud recon/dense recon/measure)
+set(allow_recon/hull       capture recon/sfm recon/cloud recon/hull)
+set(allow_recon/measure    capture recon/sfm recon/cloud recon/dense recon/hull recon/measure)
 set(allow_guidance         capture recon/sfm guidance)
 set(allow_ui/session       capture recon fixtures guidance ui/session)
 set(allow_ui/cli           capture recon fixtures guidance ui/session ui/cli)

@@ -384,15 +384,16 @@ TEST(LoopE2eTest, ReplaySkipsUnreadableFilesMidFolderNamingThemAndKeepsTheOthers
   EXPECT_EQ(static_cast<int>(model->images.size()), registered);
 }
 
-// A replayed original made unreadable before `resume`: the catch-up reports
-// that shot as failed (naming the file and what to do), registers the others,
-// numbers the shots as the session does, and loses nothing: the journal only
-// grows and every shot file is unchanged. With the file restored, the next
-// resume registers it again.
-TEST(LoopE2eTest, ResumeWithAnUnreadableReplayedShotFailsItAndKeepsEverything) {
+// A replayed original made unreadable before `resume`: the catch-up warns,
+// naming the file, and takes the session's own copy of that shot instead, so
+// every shot registers again, numbered as the session numbers them, and
+// nothing is lost: the journal only grows and every shot file is unchanged.
+// The folder's damaged file is still reported (exit 4). With the file
+// restored, the next resume is clean.
+TEST(LoopE2eTest, ResumeWithADamagedReplayedOriginalTakesTheSessionsCopy) {
   TempDir tmp;
   const std::string walk = tmp.Sub("walk");
-  RenderFolder(walk, Ring(6, 15.0));  // without view_03 the gap is 30°, a step that registers
+  RenderFolder(walk, Ring(6, 15.0));
   const std::string session = tmp.Sub("s");
   const RunResult first = RunViewsphere(
       {"replay", walk, "--session", session, "--json", "--camera-params", kCameraParams, "--no-colmap"},
@@ -413,13 +414,11 @@ TEST(LoopE2eTest, ResumeWithAnUnreadableReplayedShotFailsItAndKeepsEverything) {
     EXPECT_EQ(out.shots[i]["shot"], i + 1) << out.shots[i].dump();
     EXPECT_EQ(out.shots[i]["file"], "view_0" + std::to_string(i) + ".png") << out.shots[i].dump();
   }
-  const nlohmann::json& failed = out.shots[3];
-  EXPECT_EQ(failed["status"], "failed") << failed.dump();
-  const std::string reason = failed["reason"].get<std::string>();
-  EXPECT_NE(reason.find("cannot decode shot " + walk + "/view_03.png"), std::string::npos) << reason;
-  EXPECT_NE(reason.find("re-take it or remove the file"), std::string::npos) << reason;
+  EXPECT_EQ(out.shots[3]["status"], "registered") << out.shots[3].dump();
+  EXPECT_NE(r.err.find("warning: cannot decode shot " + walk + "/view_03.png"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.err.find("using the session's copy shots/0004.jpg"), std::string::npos) << Describe(r);
   EXPECT_EQ(out.summary["shots"], 6) << Describe(r);
-  EXPECT_EQ(out.summary["registered"], 5) << Describe(r);
+  EXPECT_EQ(out.summary["registered"], 6) << Describe(r);
   // Nothing saved is lost: the old journal is a prefix of the new one, the shot files are the same bytes.
   const std::map<std::string, std::string> after = SessionBytes(session);
   ASSERT_EQ(after.size(), before.size());
@@ -433,8 +432,7 @@ TEST(LoopE2eTest, ResumeWithAnUnreadableReplayedShotFailsItAndKeepsEverything) {
   const SessionSnapshot snapshot = VerifySession(session);
   ASSERT_TRUE(snapshot.status().ok()) << snapshot.status().ToString();
   ASSERT_EQ(snapshot.shots.size(), 6u);
-  EXPECT_EQ(snapshot.shots[3].status, ShotStatus::kFailed);
-  EXPECT_NE(snapshot.shots[3].reason.find("view_03.png"), std::string::npos) << snapshot.shots[3].reason;
+  EXPECT_EQ(snapshot.shots[3].status, ShotStatus::kRegistered) << snapshot.shots[3].reason;
 
   viewsphere_test::WriteBytes(walk + "/view_03.png", original);
   const RunResult again = RunViewsphere({"resume", session, "--json", "--no-colmap"}, WithTimeout(180));
@@ -545,6 +543,35 @@ TEST(LoopE2eTest, CaptureKeysShootsOnSpaceAndEnterAndStopsOnQ) {
   EXPECT_EQ(no_keys.exit_code, 3) << Describe(no_keys);
   EXPECT_NE(no_keys.err.find("gave no shot"), std::string::npos) << Describe(no_keys);
   EXPECT_FALSE(SessionStore::Exists(tmp.Sub("none")));
+}
+
+// `capture --auto`: until a model exists there is nothing to localize the
+// preview against, so the trigger shoots on the interval; a static camera
+// never makes a model (no baseline), so it shoots on the interval to --count.
+// (At the hint, the trigger's decision is guidance/auto_shoot_test.cc.)
+TEST(LoopE2eTest, CaptureAutoShootsOnTheIntervalUntilThereIsAModel) {
+  TempDir tmp;
+  const RunResult r = RunViewsphere({"capture", "--camera", kSmallSyntheticCamera + "&fps=20", "--session",
+                                     tmp.Sub("s"), "--auto", "--interval", "0.4", "--count", "3", "--no-colmap"},
+                                    WithTimeout(120));
+  EXPECT_EQ(r.exit_code, 1) << Describe(r);  // no model from one place
+  EXPECT_NE(r.err.find("shot 3/3 saved shots/0003.jpg"), std::string::npos) << Describe(r);
+  EXPECT_EQ(r.err.find("shot 4"), std::string::npos) << Describe(r);
+  const SessionSnapshot snapshot = VerifySession(tmp.Sub("s"));
+  ASSERT_TRUE(snapshot.status().ok()) << snapshot.status().ToString();
+  ASSERT_EQ(snapshot.shots.size(), 3u);
+  // The camera gives 20 frames a second; the trigger takes one per 0.4 s.
+  for (size_t i = 1; i < snapshot.shots.size(); ++i) {
+    const double gap_s = 1e-9 * static_cast<double>(snapshot.shots[i].timestamp_ns - snapshot.shots[i - 1].timestamp_ns);
+    EXPECT_GE(gap_s, 0.35) << "shots " << i << " and " << i + 1;
+  }
+
+  const RunResult bad = RunViewsphere({"capture", "--camera", kSmallSyntheticCamera, "--session", tmp.Sub("bad"),
+                                       "--auto", "--auto-tolerance", "0", "--no-colmap"},
+                                      WithTimeout(60));
+  EXPECT_EQ(bad.exit_code, 2) << Describe(bad);
+  EXPECT_NE(bad.err.find("auto-shoot tolerance must be in (0, 180]"), std::string::npos) << Describe(bad);
+  EXPECT_FALSE(SessionStore::Exists(tmp.Sub("bad")));
 }
 
 // The object's centre, as the demo's world places it (default seed).

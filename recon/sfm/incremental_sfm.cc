@@ -789,12 +789,20 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
   std::vector<std::pair<int, image_id_t>> candidates;
   int best_inliers = 0;
   std::string best_name;
+  // The partner with the most raw descriptor matches: many matches that no
+  // camera motion explains are a shot from the same spot (no baseline).
+  int most_matches = 0;
+  std::string most_matches_name;
   for (image_id_t partner_id : shot->partners) {
     const Pair* pair = FindPair(shot->image_id, partner_id);
     const int inliers = static_cast<int>(pair->geometry.inliers.size());
     if (inliers > best_inliers) {
       best_inliers = inliers;
       best_name = shots_.at(partner_id)->name;
+    }
+    if (pair->num_matches > most_matches) {
+      most_matches = pair->num_matches;
+      most_matches_name = shots_.at(partner_id)->name;
     }
     if (pair->geometry.verified && inliers >= options_.init_min_num_inliers)
       candidates.push_back({inliers, partner_id});
@@ -884,6 +892,11 @@ StatusOr<RegisterResult> IncrementalSfm::TryInitialize(Shot* shot) {
     result.message = shot->name +
                      " is the first shot; move sideways ~15° around the object for the second shot, keeping the "
                      "object in view";
+  } else if (best_inliers < options_.init_min_num_inliers && most_matches >= options_.init_min_num_inliers) {
+    result.message = shot->name + " and " + most_matches_name + " share " + std::to_string(most_matches) +
+                     " matched features that no camera motion explains (" + std::to_string(best_inliers) +
+                     " verified): they were taken from the same spot; move sideways ~15° around the object for the "
+                     "second shot, keeping it in view";
   } else {
     result.message = shot->name + " overlaps no earlier shot enough to start the model (best " +
                      std::to_string(best_inliers) + " inlier matches" +

@@ -327,6 +327,23 @@ class TempleOutcomesTest : public ::testing::Test {
   std::unique_ptr<IncrementalSfm> sfm_;
 };
 
+// A copy of the first shot (a camera that did not move): every feature
+// matches, no camera motion explains the matches, and the message says the
+// shot was taken from the same spot, not that it overlaps too little.
+TEST_F(TempleOutcomesTest, AShotFromTheSameSpotIsToldItHasNoBaseline) {
+  StatusOr<RegisterResult> first = Shoot(TempleImage(1));
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  const std::string copy = dir_ + "/copy_of_0001.png";
+  fs::copy_file(TempleImage(1), copy);
+  StatusOr<RegisterResult> again = Shoot(copy);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_EQ(again->outcome, RegisterOutcome::kWaitingForBaseline);
+  ASSERT_EQ(again->stats.partners.size(), 1u);
+  EXPECT_GT(again->stats.partners[0].num_matches, 500);
+  EXPECT_THAT(again->message, HasSubstr("copy_of_0001.png and templeSR0001.png share"));
+  EXPECT_THAT(again->message, HasSubstr("taken from the same spot; move sideways ~15°"));
+}
+
 TEST_F(TempleOutcomesTest, BlankShotIsNotRegisteredWithZeroKeypoints) {
   ASSERT_NO_FATAL_FAILURE(BuildSmallModel());
   const std::string blank = dir_ + "/blank.png";

@@ -217,15 +217,16 @@ TEST_F(LiveLocalizerTest, HeldOutFrameIsPlacedWhereTheEngineRegistersIt) {
     const auto [rotation_deg, centre_m] = ErrorsAgainstTruth(p->cam_from_world, truth);
     std::printf("live pose at %d px: rotation error %.4f deg, centre error %.5f m (%.3f %% of the %.3f m distance)\n",
                 p == &*pose ? kWidth : 960, rotation_deg, centre_m, 100.0 * centre_m / distance_m_, distance_m_);
-    EXPECT_LT(rotation_deg, 0.5) << (p == &*pose ? "640 px" : "960 px");
-    EXPECT_LT(centre_m, 0.02 * distance_m_) << (p == &*pose ? "640 px" : "960 px");
+    // Measured: 0.017° / 0.015 % at 640 px, 0.020° / 0.020 % at 960 px.
+    EXPECT_LT(rotation_deg, 0.1) << (p == &*pose ? "640 px" : "960 px");
+    EXPECT_LT(centre_m, 0.002 * distance_m_) << (p == &*pose ? "640 px" : "960 px");
   }
 
   const double radius = ModelRingRadius();
   for (const LivePose* p : {&*pose, &*large}) {
     // The engine places the full-size shot from its 4000 keypoints; the live pose must agree closely.
-    EXPECT_LT(RotationAngleDeg(p->cam_from_world.rotation, engine.rotation), 0.5);
-    EXPECT_LT((CameraCenter(p->cam_from_world) - CameraCenter(engine)).norm(), 0.02 * radius);
+    EXPECT_LT(RotationAngleDeg(p->cam_from_world.rotation, engine.rotation), 0.1);
+    EXPECT_LT((CameraCenter(p->cam_from_world) - CameraCenter(engine)).norm(), 0.004 * radius);
   }
 }
 

@@ -14,6 +14,7 @@ add_executable(viewsphere
   cmd_dense.cc
   cmd_clean.cc
   cmd_mesh.cc
+  cmd_hull.cc
   cmd_measure.cc
   cmd_export.cc
   bench/cmd_bench.cc

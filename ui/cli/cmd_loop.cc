@@ -10,6 +10,7 @@
 #include <set>
 
 #include "capture/session_recorder.h"
+#include "guidance/auto_shoot.h"
 #include "guidance/shot_worker.h"
 #include "recon/sfm/live_localizer.h"
 #include "ui/cli/commands.h"
@@ -40,9 +41,8 @@ struct LoopRun {
   // Live cameras: shoot automatically when the live pose is at the hint and
   // predicts the shot would register (instead of the interval).
   bool auto_trigger = false;
-  // ... within these of the hinted azimuth/elevation and distance ratio.
-  double auto_tolerance_deg = 10.0;
-  double auto_tolerance_distance = 0.2;
+  // ... within these tolerances of the hint's target.
+  AutoShootOptions auto_shoot;
 };
 
 // What the preview shows between shots: the live pose against the hint.
@@ -72,12 +72,9 @@ std::string DescribeLive(const LiveView& view, const HintOptions& options) {
 }
 
 bool AtHint(const LiveView& view, const LoopRun& run) {
-  if (!view.pose || !view.pose->localized || !view.pose->would_register || !view.has_frame) return false;
-  if (!view.hint.has_target) return true;  // no target yet (start): any registrable place
-  const SphericalPose here = view.frame.CameraSpherical(view.pose->cam_from_world);
-  return std::abs(WrapDegrees(here.azimuth_deg - view.hint.target.azimuth_deg)) <= run.auto_tolerance_deg &&
-         std::abs(here.elevation_deg - view.hint.target.elevation_deg) <= run.auto_tolerance_deg &&
-         std::abs(here.distance / view.hint.target.distance - 1.0) <= run.auto_tolerance_distance;
+  return DecideAutoShoot(view.pose ? &*view.pose : nullptr, view.has_frame ? &view.frame : nullptr, view.hint,
+                         run.auto_shoot)
+      .shoot;
 }
 
 int RunLoop(CommandContext* context, const LoopRun& run) {
@@ -301,7 +298,8 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("--keys", run->record.keys, "shoot on space or enter; q quits");
   cmd->add_flag("--auto", run->auto_trigger,
                 "shoot automatically when the live pose is at the hint and predicts the shot would register");
-  cmd->add_option("--auto-tolerance", run->auto_tolerance_deg, "--auto: degrees of azimuth/elevation from the hint")
+  cmd->add_option("--auto-tolerance", run->auto_shoot.tolerance_deg,
+                  "--auto: degrees of azimuth/elevation from the hint")
       ->capture_default_str();
   cmd->add_option("--camera-params", run->record.camera_params,
                   "known intrinsics, e.g. \"PINHOLE 520,520,320,240\" (kept fixed)");
@@ -312,6 +310,10 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
   AddLoopOptions(cmd, &run->session);
   cmd->callback([context, run] {
     if (Status check = run->session.Check(); !check.ok()) {
+      context->exit_code = ReportError(check);
+      return;
+    }
+    if (Status check = run->auto_shoot.Check(); !check.ok()) {
       context->exit_code = ReportError(check);
       return;
     }

@@ -28,6 +28,7 @@ void AddDemoCommand(CLI::App* app, CommandContext* context);
 void AddDenseCommand(CLI::App* app, CommandContext* context);
 void AddCleanCommand(CLI::App* app, CommandContext* context);
 void AddMeshCommand(CLI::App* app, CommandContext* context);
+void AddHullCommand(CLI::App* app, CommandContext* context);
 void AddMeasureCommand(CLI::App* app, CommandContext* context);
 void AddExportCommand(CLI::App* app, CommandContext* context);
 
@@ -35,7 +36,7 @@ void AddExportCommand(CLI::App* app, CommandContext* context);
 int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);
 
 // Takes SESSION/.lock for a command that writes into a session after the SfM
-// (dense, clean, mesh, measure, export), for as long as the result is held:
+// (dense, clean, mesh, hull, measure, export), for as long as the result is held:
 // kBusy naming the session and the holder while another viewsphere process
 // writes it (the command then touches nothing); a null lock when `dir` is not
 // a folder, so that the command reports that in its own words.

@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
     AddDenseCommand(&app, &context);
     AddCleanCommand(&app, &context);
     AddMeshCommand(&app, &context);
+    AddHullCommand(&app, &context);
     AddMeasureCommand(&app, &context);
     AddExportCommand(&app, &context);
     CLI11_PARSE(app, argc, argv);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 namespace viewsphere {
@@ -165,7 +166,19 @@ std::string SessionLoop::PathOf(const ShotRecord& shot) const {
 
 Status SessionLoop::Process(SessionStore* store, const ShotRecord& shot) {
   VS_CHECK(loop_ != nullptr);
-  StatusOr<ShotOutcome> outcome = loop_->ProcessShot(PathOf(shot), NameOf(shot));
+  const std::string path = PathOf(shot);
+  StatusOr<ShotOutcome> outcome = loop_->ProcessShot(path, NameOf(shot));
+  const std::string copy = (fs::path(session_dir_) / shot.file).string();
+  const StatusCode code = outcome.status().code();
+  if (!outcome.ok() && path != copy && (code == StatusCode::kCorrupt || code == StatusCode::kNotFound)) {
+    // The replayed original went bad after it was saved: the session's own
+    // (verified) copy is the shot, so damage outside the session costs no
+    // saved shot.
+    std::fprintf(stderr, "warning: %s; using the session's copy %s of it\n", outcome.status().message().c_str(),
+                 shot.file.c_str());
+    std::fflush(stderr);
+    outcome = loop_->ProcessShot(copy, NameOf(shot));
+  }
   return Record(store, shot, outcome, loop_->Snapshot());
 }
 
