@@ -241,8 +241,12 @@ StatusOr<ImageHeader> ProbePnm(const std::vector<uint8_t>& b, const std::string&
       }
     }
     if (pos >= n || !std::isdigit(b[pos])) return false;
+    // Every digit belongs to this number (image_header_fuzz: a 100-digit
+    // width once left digits behind as the height, and the pixel count
+    // overflowed); past kTooBig the value stays kTooBig.
+    constexpr int64_t kTooBig = int64_t{1} << 40;
     int64_t value = 0;
-    while (pos < n && std::isdigit(b[pos]) && value < (int64_t{1} << 40)) value = value * 10 + (b[pos++] - '0');
+    for (; pos < n && std::isdigit(b[pos]); ++pos) value = std::min(kTooBig, value * 10 + (b[pos] - '0'));
     *out = value;
     return true;
   };
@@ -255,6 +259,10 @@ StatusOr<ImageHeader> ProbePnm(const std::vector<uint8_t>& b, const std::string&
     return CorruptFile(name, "is not a valid PNM image (no maximum value in its header)");
   if (header.width <= 0 || header.height <= 0 || max_value <= 0 || max_value > 65535)
     return CorruptFile(name, "has an invalid PNM header");
+  // Sides beyond any camera's; below this the byte counts fit in 64 bits.
+  constexpr int64_t kMaxSide = int64_t{1} << 24;
+  if (header.width > kMaxSide || header.height > kMaxSide)
+    return CorruptFile(name, "declares a PNM image of more than 16777216 pixels on a side");
   if (kind == '4' || kind == '5' || kind == '6') {
     ++pos;  // the single whitespace byte before the binary data
     const int64_t bytes = max_value > 255 ? 2 : 1;

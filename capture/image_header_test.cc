@@ -261,5 +261,25 @@ TEST(JpegWalkTest, FolderProbeMessages) {
   EXPECT_EQ(ProbeImageHeader({}, "x.jpg").status().message(), "x.jpg is empty (0 bytes); remove or replace it");
 }
 
+// PNM headers whose numbers are too long (found by image_header_fuzz: a
+// 100-digit width made the pixel count overflow) are refused, not computed.
+TEST(JpegWalkTest, PnmHeadersWithHugeNumbersAreRefused) {
+  auto bytes = [](const std::string& text) { return std::vector<uint8_t>(text.begin(), text.end()); };
+  const std::string digits(100, '7');
+  const std::vector<std::string> texts = {"P4\n" + digits + " 4\n 3P4\n ", "P5\n" + digits + " " + digits + " 255\n",
+                                         std::string("P6\n16777217 1 255\n")};
+  for (const std::string& text : texts) {
+    StatusOr<ImageHeader> header = ProbeImageHeader(bytes(text), "x.pnm");
+    ASSERT_FALSE(header.ok()) << text.substr(0, 20);
+    EXPECT_EQ(header.status().code(), StatusCode::kCorrupt);
+    EXPECT_EQ(header.status().message(),
+              "x.pnm declares a PNM image of more than 16777216 pixels on a side; remove or replace it");
+  }
+  StatusOr<ImageHeader> ok = ProbeImageHeader(bytes("P5\n3 2 255\n" + std::string(6, '\x10')), "x.pgm");
+  ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+  EXPECT_EQ(ok->width, 3);
+  EXPECT_EQ(ok->height, 2);
+}
+
 }  // namespace
 }  // namespace viewsphere

@@ -2,6 +2,7 @@
 # libFuzzer runs of the parser harnesses (tests/fuzz/, docs/testing.md "Fuzzing").
 #   scripts/fuzz.sh [RUNS] [HARNESS...]   default: 1000000 runs of each harness
 #   MAX_TIME=10 scripts/fuzz.sh -1 ...    10 s each (RUNS -1: no run limit)
+#   FUZZ_SEED=1 scripts/fuzz.sh ...       libFuzzer's -seed (default: a random one per run)
 # Configures and builds build-fuzz/ (clang-14, -DVIEWSPHERE_FUZZ=ON: ASan +
 # UBSan + coverage) with only the harness targets, niced. Each harness grows
 # its corpus in build-fuzz/corpus/NAME from the seeds and regressions of
@@ -59,6 +60,7 @@ for h in "${harnesses[@]}"; do
   args=(-runs="$runs" -max_len="$(max_len "$h")" -timeout=10 -rss_limit_mb=2048 -detect_leaks=1
         -print_final_stats=1 -artifact_prefix="$artifacts/")
   [ -z "${MAX_TIME:-}" ] || args+=(-max_total_time="$MAX_TIME")
+  [ -z "${FUZZ_SEED:-}" ] || args+=(-seed="$FUZZ_SEED")
   t0=$SECONDS
   rc=0
   nice -n 10 "$BUILD_DIR/tests/fuzz/${h}_fuzz" "${args[@]}" "$corpus" "fixtures/fuzz/$h" >"$log" 2>&1 || rc=$?

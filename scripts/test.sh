@@ -15,10 +15,11 @@ status=0
 fuzz_status="left out (FUZZ_SECONDS=0 or ctest arguments given)"
 if [ "$FUZZ_SECONDS" -gt 0 ]; then
   # A clang build of the harnesses in build-fuzz/ (scripts/fuzz.sh), then each
-  # harness for FUZZ_SECONDS from its seed corpus. A failing build or any
-  # finding fails the run.
-  echo "test: fuzzing each parser harness for $FUZZ_SECONDS s"
-  if MAX_TIME=$FUZZ_SECONDS scripts/fuzz.sh -1; then
+  # harness for FUZZ_SECONDS from its seed corpus, with a fixed libFuzzer seed
+  # (FUZZ_SEED, default 1) so that a run explores the same inputs each time.
+  # A failing build or any finding fails the run.
+  echo "test: fuzzing each parser harness for $FUZZ_SECONDS s (seed ${FUZZ_SEED:-1})"
+  if FUZZ_SEED=${FUZZ_SEED:-1} MAX_TIME=$FUZZ_SECONDS scripts/fuzz.sh -1; then
     fuzz_status="passed ($FUZZ_SECONDS s per harness)"
   else
     fuzz_status="FAILED (see the fuzz table above)"

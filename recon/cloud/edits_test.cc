@@ -453,6 +453,19 @@ TEST(CloudPly, HeaderCountsBeyondTheFileAreRefusedBeforeReading) {
        "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
            "element face 4000000000\nproperty list uchar int vertex_indices\nend_header\n",
        36 + 13, "4000000000 face", true},
+      // Rows without properties take no bytes, yet the reader walks each one (found by ply_fuzz).
+      {"empty_rows.ply", "ply\nformat binary_little_endian 1.0\nelement face 1909405557\nend_header\n", 0,
+       "1909405557 face elements (rows without properties)", true},
+      // A face element behind a carriage return inside a line, and a second vertex element (found by ply_fuzz:
+      // Open3D read the hidden faces and crashed in its ear clipping).
+      {"hidden_element.ply",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
+           "property uchar blue\relement face 1\nproperty list uchar int vertex_indices\nend_header\n",
+       39 + 13, "header line 7 has a control character in it", true},
+      {"two_vertex_elements.ply",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz + "element vertex 3\n" + xyz +
+           "end_header\n",
+       72, "declares the element 'vertex' a second time", false},
       {"count_overflow.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999999999999999\n" + xyz +
                                  "end_header\n", 36, "element count", false},
       {"no_end_header.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz, 36, "end_header", false},

@@ -139,6 +139,13 @@ Status CheckPlyHeader(const std::string& path) {
     if (in.eof() && head.size() == kMaxHeaderBytes) break;
     header_bytes += line.size() + (in.eof() ? 0 : 1);
     if (!line.empty() && line.back() == '\r') line.pop_back();
+    // Open3D's PLY parser (RPly) splits lines at other control characters
+    // (a carriage return inside a line): it would then read elements this
+    // check never saw (ply_fuzz: a face element hidden behind a "\r", whose
+    // faces Open3D then ear-clipped into a SEGV).
+    for (const char c : line)
+      if ((static_cast<unsigned char>(c) < 0x20 && c != '\t') || c == 0x7f)
+        return BadHeader(path, "header line " + std::to_string(line_number) + " has a control character in it");
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
@@ -159,6 +166,10 @@ Status CheckPlyHeader(const std::string& path) {
           count.find_first_not_of("0123456789") != std::string::npos)
         return BadHeader(path, "bad element count in header line " + std::to_string(line_number));
       element.count = std::stoull(count);
+      for (const PlyElement& earlier : elements)
+        if (earlier.name == element.name)
+          return BadHeader(path, "header line " + std::to_string(line_number) + " declares the element '" +
+                                     element.name + "' a second time");
       elements.push_back(element);
     } else if (keyword == "property") {
       if (elements.empty())
@@ -200,8 +211,11 @@ Status CheckPlyHeader(const std::string& path) {
   uint64_t needed = 0;  // by the elements before, <= available
   for (const PlyElement& e : elements) {
     const uint64_t row = ascii ? 2 * e.values : e.min_row_bytes;
-    // A row without properties takes no bytes, but nobody writes billions of them.
-    const bool too_many = row == 0 ? e.count > (uint64_t{1} << 31) : e.count > (available - needed) / row;
+    // A row without properties takes no bytes, but nobody writes many of
+    // them, and the reader still walks every one (ply_fuzz: 1.9e9 empty faces
+    // took seconds; fixtures/fuzz/ply/regressions/empty_rows_1909405557.ply).
+    constexpr uint64_t kMaxEmptyRows = uint64_t{1} << 16;
+    const bool too_many = row == 0 ? e.count > kMaxEmptyRows : e.count > (available - needed) / row;
     if (too_many)
       return Status(StatusCode::kCorrupt,
                     path + ": the header declares " + std::to_string(e.count) + " " + e.name + " elements (" +

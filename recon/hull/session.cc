@@ -9,6 +9,7 @@
 
 #include "capture/durable_file.h"
 #include "recon/cloud/ply.h"
+#include "recon/cloud/surface_mesh.h"
 #include "recon/sfm/session_model.h"
 
 namespace viewsphere {
@@ -80,6 +81,20 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
   }
   StatusOr<HullMesh> mesh = MeshVisualHull(*hull, views, options.mesh);
   if (!mesh.ok()) return mesh.status();
+  mesh->mesh->ComputeVertexNormals();  // outward: the marching cubes wind the triangles that way
+  if (options.color_from_images) {
+    std::vector<ColorView> color_views;
+    for (const auto& [id, image] : session->model.images) {
+      const auto path = session->image_paths.find(id);
+      if (path == session->image_paths.end()) continue;
+      color_views.push_back({image.cam_from_world, session->model.cameras.at(image.camera_id).intrinsics, path->second});
+    }
+    mesh->mesh->vertex_colors_.assign(mesh->mesh->vertices_.size(), Eigen::Vector3d::Constant(0.5));
+    MeshReport color_report;
+    VS_RETURN_IF_ERROR(ColorMeshFromViews(mesh->mesh.get(), color_views, MeshOptions(), &color_report, progress));
+    report.colored_from_images = color_report.colored_from_images;
+    report.color_seconds = color_report.color_seconds;
+  }
   report.vertices = mesh->mesh->vertices_.size();
   report.triangles = mesh->mesh->triangles_.size();
   report.watertight = mesh->watertight;
@@ -105,7 +120,9 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
                             {"mesh", {{"vertices", report.vertices},
                                       {"triangles", report.triangles},
                                       {"watertight", report.watertight},
-                                      {"seconds", report.mesh_seconds}}}};
+                                      {"seconds", report.mesh_seconds},
+                                      {"colored_from_images", report.colored_from_images},
+                                      {"color_seconds", report.color_seconds}}}};
   VS_RETURN_IF_ERROR(WriteFileDurably(report.report_path, j.dump(2) + "\n"));
   return report;
 }

@@ -1,7 +1,8 @@
 // `viewsphere hull SESSION`: the visual hull of a session's registered shots
 // from SESSION/masks/<image name>.png (255 = object, the folder `dense` reads)
 // inside the object volume (SESSION/model/object.json), written as
-// SESSION/hull/hull.ply (a watertight mesh, model coordinates) and
+// SESSION/hull/hull.ply (a watertight mesh, model coordinates, vertex colours
+// from the best-facing unoccluded shots as `mesh` colours its surface) and
 // SESSION/hull/hull.json (what was carved, for the record and the report).
 #pragma once
 
@@ -19,6 +20,9 @@ struct HullSessionOptions {
   // The object volume's box grown by this fraction of its size per side, so
   // that the hull never touches the carved region's border.
   double box_margin = 0.1;
+  // Vertex colours from the shots (recon/cloud/surface_mesh.h's
+  // ColorMeshFromViews: the best-facing views that see the vertex unoccluded).
+  bool color_from_images = true;
   Status Check() const;
 };
 
@@ -33,6 +37,8 @@ struct HullSessionReport {
   size_t triangles = 0;
   bool watertight = false;
   double mesh_seconds = 0.0;
+  size_t colored_from_images = 0;  // vertices some shot sees (the rest stay grey)
+  double color_seconds = 0.0;
 };
 
 // kNotFound naming the first missing mask (every registered shot needs one)

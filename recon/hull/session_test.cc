@@ -71,6 +71,13 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   EXPECT_EQ(report["max_depth"], 6);
   EXPECT_EQ(report["leaves_per_depth"].size(), 7u);
   EXPECT_EQ(report["mesh"]["triangles"], mesh->triangles_.size());
+  // Coloured from the shots: nearly every vertex is seen by one, and the
+  // colours are the object's, not the grey left where none sees it.
+  ASSERT_EQ(mesh->vertex_colors_.size(), mesh->vertices_.size());
+  EXPECT_GT(report["mesh"]["colored_from_images"].get<double>(), 0.9 * mesh->vertices_.size());
+  int grey = 0;
+  for (const Eigen::Vector3d& c : mesh->vertex_colors_) grey += (c - Eigen::Vector3d::Constant(0.5)).norm() < 1e-6;
+  EXPECT_LT(grey, 0.1 * mesh->vertices_.size());
 
   // In the world (metres): the hull holds the object's box and is not much
   // wider. Below the object the views from above cannot carve (the hull's
@@ -90,6 +97,19 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   }
   EXPECT_GE(hull_box.max().z(), bounds_->max().z() - cell_m);
   EXPECT_LT(hull_box.max().z(), bounds_->max().z() + 0.1 * size.z());
+
+  // Without a cleaned cloud `measure` takes the hull, says so, and its height
+  // (from the table, which cuts the cone under the object) is the object's.
+  const RunResult m = viewsphere_test::RunViewsphere({"measure", dir, "--json"}, WithTimeout(120));
+  ASSERT_EQ(m.exit_code, 0) << Describe(m);
+  const nlohmann::json measured = nlohmann::json::parse(m.out);
+  EXPECT_EQ(measured["points_source"], "hull/hull.ply") << m.out;
+  const double height_mm = measured["dimensions_mm"]["height"].get<double>();
+  std::printf("measure on the hull: height %.1f mm (true %.1f), width %.1f, depth %.1f (true %.1f x %.1f)\n",
+              height_mm, truth_->object_dimensions_mm.z(), measured["dimensions_mm"]["width"].get<double>(),
+              measured["dimensions_mm"]["depth"].get<double>(), truth_->object_dimensions_mm.x(),
+              truth_->object_dimensions_mm.y());
+  EXPECT_NEAR(height_mm / truth_->object_dimensions_mm.z(), 1.0, 0.05);
 }
 
 TEST_F(HullSessionTest, MissingOrWrongMasksAreRefusedNamingTheFile) {

@@ -212,6 +212,12 @@ TEST_F(VisualHullTest, MeshIsWatertightOnTheAnalyticHull) {
   ASSERT_GT(mesh->mesh->triangles_.size(), 1000u);
   EXPECT_TRUE(mesh->watertight);
   EXPECT_TRUE(mesh->mesh->IsOrientable());
+  // Wound outward: the vertex normals point away from the sphere's centre.
+  mesh->mesh->ComputeVertexNormals();
+  size_t outward = 0;
+  for (size_t i = 0; i < mesh->mesh->vertices_.size(); ++i)
+    outward += mesh->mesh->vertex_normals_[i].dot(mesh->mesh->vertices_[i]) > 0.0;
+  EXPECT_GT(outward, mesh->mesh->vertices_.size() * 99 / 100);
   int far = 0;
   for (size_t i = 0; i < mesh->mesh->vertices_.size(); i += 5)
     if (!NearAnalyticBoundary(mesh->mesh->vertices_[i], hull->cell_size())) ++far;

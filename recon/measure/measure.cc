@@ -278,12 +278,16 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
     }
   }
 
-  // Point set: the best one that exists.
+  // Point set: the best one that exists. The visual hull (its mesh's
+  // vertices) comes right after the cleaned cloud: where there is no cleaned
+  // cloud the object may be one stereo cannot see.
   const fs::path dir(session_dir);
   std::vector<Eigen::Vector3d> raw;
   std::error_code ec;
-  for (const auto& [rel, is_mesh] : std::vector<std::pair<std::string, bool>>{
-           {"dense/cleaned.ply", false}, {"dense/fused.ply", false}, {"mesh/mesh.ply", true}}) {
+  for (const auto& [rel, is_mesh] : std::vector<std::pair<std::string, bool>>{{"dense/cleaned.ply", false},
+                                                                              {"hull/hull.ply", true},
+                                                                              {"dense/fused.ply", false},
+                                                                              {"mesh/mesh.ply", true}}) {
     if (!fs::is_regular_file(dir / rel, ec)) continue;
     StatusOr<std::vector<Eigen::Vector3d>> read = ReadPlyPoints((dir / rel).string(), is_mesh);
     if (!read.ok() || read->empty()) {

@@ -81,7 +81,7 @@ struct MeasureResult {
   Eigen::Vector3d dimensions_units = Eigen::Vector3d::Zero();
   // Footprint rectangle: angle of the width side from the object frame's x, degrees.
   double footprint_angle_deg = 0.0;
-  // Which point set: "dense/cleaned.ply", "dense/fused.ply", "mesh/mesh.ply", "sparse".
+  // Which point set: "dense/cleaned.ply", "hull/hull.ply", "dense/fused.ply", "mesh/mesh.ply", "sparse".
   std::string points_source;
   int num_points = 0;
   // Where the object frame came from ("object.json (guidance)", "cameras").

@@ -22,6 +22,7 @@ void AddHullCommand(CLI::App* app, CommandContext* context) {
       ->capture_default_str();
   cmd->add_option("--box-margin", options->box_margin, "Grow the object box by this fraction per side")
       ->capture_default_str();
+  cmd->add_flag("!--no-image-colors", options->color_from_images, "Leave the vertices grey (no colours from the shots)");
   cmd->callback([context, session, options] {
     if (Status check = options->Check(); !check.ok()) {
       context->exit_code = ReportError(check);
@@ -41,7 +42,8 @@ void AddHullCommand(CLI::App* app, CommandContext* context) {
     }
     std::printf("%d views, depth %d (cell %.4g model units): volume %.6g model units^3, carved in %.2f s\n",
                 report->views, options->hull.max_depth, report->cell_size, report->volume, report->stats.seconds);
-    std::printf("mesh: %zu vertices, %zu triangles, %s, %.2f s -> %s\n", report->vertices, report->triangles,
+    std::printf("mesh: %zu vertices (%zu coloured from the shots), %zu triangles, %s, %.2f s -> %s\n",
+                report->vertices, report->colored_from_images, report->triangles,
                 report->watertight ? "watertight" : "NOT watertight", report->mesh_seconds, report->mesh_path.c_str());
     context->exit_code = 0;
   });
