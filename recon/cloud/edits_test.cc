@@ -462,6 +462,14 @@ TEST(CloudPly, HeaderCountsBeyondTheFileAreRefusedBeforeReading) {
        "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
            "property uchar blue\relement face 1\nproperty list uchar int vertex_indices\nend_header\n",
        39 + 13, "header line 7 has a control character in it", true},
+      {"words_after_element.ply",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
+           "element face 1\tproperty list uchar int vertex_indices\nend_header\n",
+       36 + 13, "header line 7 has other words than a 'element' line takes", true},
+      {"float_list_length.ply",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz +
+           "element face 1\nproperty list float int vertex_indices\nend_header\n",
+       36 + 16, "gives a list a float length", true},
       {"two_vertex_elements.ply",
        "ply\nformat binary_little_endian 1.0\nelement vertex 3\n" + xyz + "element vertex 3\n" + xyz +
            "end_header\n",

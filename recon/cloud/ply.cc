@@ -149,8 +149,20 @@ Status CheckPlyHeader(const std::string& path) {
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
+    // Open3D's parser (RPly) reads the header word by word, across lines: a
+    // line with more words than its keyword takes would declare to it what
+    // this check never saw (ply_fuzz: "element face 1<TAB>property list ...").
+    const auto nothing_more = [&] {
+      std::string word;
+      return !(words >> word);
+    };
+    const auto extra_words = [&] {
+      return BadHeader(path, "header line " + std::to_string(line_number) + " has other words than a '" + keyword +
+                                 "' line takes");
+    };
     if (first) {
       if (keyword != "ply") return BadHeader(path, "does not start with \"ply\"");
+      if (!nothing_more()) return extra_words();
       first = false;
       continue;
     }
@@ -158,6 +170,9 @@ Status CheckPlyHeader(const std::string& path) {
       words >> format;
       if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
         return BadHeader(path, "unknown PLY format '" + format + "'");
+      std::string version;
+      words >> version;
+      if (version.empty() || !nothing_more()) return extra_words();
     } else if (keyword == "element") {
       PlyElement element;
       std::string count;
@@ -165,6 +180,7 @@ Status CheckPlyHeader(const std::string& path) {
       if (element.name.empty() || count.empty() || count.size() > 19 ||
           count.find_first_not_of("0123456789") != std::string::npos)
         return BadHeader(path, "bad element count in header line " + std::to_string(line_number));
+      if (!nothing_more()) return extra_words();
       element.count = std::stoull(count);
       for (const PlyElement& earlier : elements)
         if (earlier.name == element.name)
@@ -176,19 +192,26 @@ Status CheckPlyHeader(const std::string& path) {
         return BadHeader(path, "header line " + std::to_string(line_number) + " has a property before any element");
       std::string type;
       words >> type;
+      std::string name;
       if (type == "list") {
         std::string count_type, item_type;
-        words >> count_type >> item_type;
+        words >> count_type >> item_type >> name;
         if (PlyTypeBytes(count_type) == 0 || PlyTypeBytes(item_type) == 0)
           return BadHeader(path, "unknown property type in header line " + std::to_string(line_number));
+        if (count_type.rfind("float", 0) == 0 || count_type == "double")
+          return BadHeader(path, "header line " + std::to_string(line_number) + " gives a list a " + count_type +
+                                     " length (lengths are integers)");
         elements.back().min_row_bytes += PlyTypeBytes(count_type);
       } else {
+        words >> name;
         if (PlyTypeBytes(type) == 0)
           return BadHeader(path, "unknown property type in header line " + std::to_string(line_number));
         elements.back().min_row_bytes += PlyTypeBytes(type);
       }
+      if (name.empty() || !nothing_more()) return extra_words();
       elements.back().values += 1;
     } else if (keyword == "end_header") {
+      if (!nothing_more()) return extra_words();
       ended = true;
     } else if (keyword != "comment" && keyword != "obj_info" && !keyword.empty()) {
       std::string shown = line.substr(0, 40);
@@ -338,7 +361,10 @@ Status CheckPlyFaces(const std::string& path) {
           continue;
         }
         double count = 0.0;
-        if (!ReadPlyValue(in, ascii, big_endian, p.count_type, &count) || !(count >= 0.0) || count != std::floor(count))
+        // At most 2^32 - 1 (a uint list length; ply_fuzz: a float length of
+        // 1e27 overflowed the loop's integer).
+        if (!ReadPlyValue(in, ascii, big_endian, p.count_type, &count) || !(count >= 0.0 && count <= 4294967295.0) ||
+            count != std::floor(count))
           return bad("element " + e.name + " " + std::to_string(row) + " has no valid list length");
         const bool indices = faces && (p.name == "vertex_indices" || p.name == "vertex_index");
         if (indices && count < 3.0)
