@@ -13,6 +13,7 @@
 #include <CLI/CLI.hpp>
 #include <open3d/geometry/TriangleMesh.h>
 
+#include "recon/hull/test_util.h"
 #include "recon/hull/visual_hull.h"
 
 namespace viewsphere {
@@ -21,31 +22,13 @@ namespace {
 // Views on three rings (-30°, 10°, 50°) 4 radii from a unit sphere, masks of
 // the sphere's rays through every pixel centre.
 std::vector<HullView> SphereViews(int count, int width, int height) {
-  CameraIntrinsics camera;
-  camera.model = "PINHOLE";
-  camera.width = width;
-  camera.height = height;
-  const double focal = 0.9 * width;
-  camera.params = {focal, focal, 0.5 * width, 0.5 * height};
   std::vector<HullView> views;
   const double elevations[] = {-30.0, 10.0, 50.0};
   for (int i = 0; i < count; ++i) {
     const double az = i * 2.0 * M_PI * 0.381966, el = elevations[i % 3] * M_PI / 180.0;  // golden-angle azimuths
     const Eigen::Vector3d eye = 4.0 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-    HullView view;
-    view.name = "view" + std::to_string(i);
-    view.camera = camera;
-    view.cam_from_world = LookAt(eye, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
-    view.mask = cv::Mat(height, width, CV_8UC1, cv::Scalar(0));
-    const Eigen::Matrix3d world_from_cam = view.cam_from_world.rotation.conjugate().toRotationMatrix();
-    for (int r = 0; r < height; ++r)
-      for (int c = 0; c < width; ++c) {
-        const Eigen::Vector3d d = world_from_cam * Eigen::Vector3d((c + 0.5 - 0.5 * width) / focal,
-                                                                   (r + 0.5 - 0.5 * height) / focal, 1.0);
-        const double b = 2.0 * eye.dot(d), a = d.squaredNorm(), cc = eye.squaredNorm() - 1.0;
-        if (b * b - 4 * a * cc >= 0 && -b > 0) view.mask.at<uint8_t>(r, c) = 255;
-      }
-    views.push_back(std::move(view));
+    views.push_back(hull_test::AnalyticView("view" + std::to_string(i), eye, width, height, 0.9 * width,
+                                            hull_test::HitsUnitSphere));
   }
   return views;
 }

@@ -25,7 +25,7 @@ struct PreparedView {
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   int width = 0, height = 0;
   double mean_focal = 1.0;
-  cv::Mat integral;  // CV_32S, (height + 1) x (width + 1): object pixels above-left
+  cv::Mat integral;  // CV_32S, (height + 1) x (width + 1): object pixels above-left (carving only)
 };
 
 // What one view says of a cell.
@@ -73,7 +73,9 @@ ViewVerdict Judge(const PreparedView& view, const std::array<Eigen::Vector3d, 8>
   return ViewVerdict::kMixed;
 }
 
-StatusOr<std::vector<PreparedView>> Prepare(const std::vector<HullView>& views) {
+// Checks the views and sets up their projection; `with_integral` also counts
+// the mask's object pixels (the carving needs them, the mesh does not).
+StatusOr<std::vector<PreparedView>> Prepare(const std::vector<HullView>& views, bool with_integral) {
   if (views.empty()) return Status(StatusCode::kInvalidArgument, "the visual hull needs at least one view with a mask");
   std::vector<PreparedView> out;
   out.reserve(views.size());
@@ -95,9 +97,11 @@ StatusOr<std::vector<PreparedView>> Prepare(const std::vector<HullView>& views) 
     p.width = camera.width;
     p.height = camera.height;
     p.mean_focal = SfmMeanFocal(camera);
-    cv::Mat binary;
-    cv::threshold(view.mask, binary, 127, 1, cv::THRESH_BINARY);
-    cv::integral(binary, p.integral, CV_32S);
+    if (with_integral) {
+      cv::Mat binary;
+      cv::threshold(view.mask, binary, 127, 1, cv::THRESH_BINARY);
+      cv::integral(binary, p.integral, CV_32S);
+    }
     out.push_back(std::move(p));
   }
   return out;
@@ -140,7 +144,7 @@ StatusOr<VisualHull> CarveVisualHull(const std::vector<HullView>& views, const H
                                      const VisualHullOptions& options) {
   VS_RETURN_IF_ERROR(options.Check());
   VS_RETURN_IF_ERROR(box.Check());
-  StatusOr<std::vector<PreparedView>> prepared = Prepare(views);
+  StatusOr<std::vector<PreparedView>> prepared = Prepare(views, /*with_integral=*/true);
   if (!prepared.ok()) return prepared.status();
   const auto start = std::chrono::steady_clock::now();
 
@@ -265,7 +269,7 @@ Eigen::Vector3d VisualHull::GridToModel(const Eigen::Vector3d& grid) const {
 StatusOr<HullMesh> MeshVisualHull(const VisualHull& hull, const std::vector<HullView>& views,
                                   const HullMeshOptions& options) {
   VS_RETURN_IF_ERROR(options.Check());
-  StatusOr<std::vector<PreparedView>> prepared = Prepare(views);
+  StatusOr<std::vector<PreparedView>> prepared = Prepare(views, /*with_integral=*/false);
   if (!prepared.ok()) return prepared.status();
   const auto start = std::chrono::steady_clock::now();
   const std::vector<Eigen::Vector3i> gray = hull.GrayCells();

@@ -8,21 +8,15 @@
 #include <gtest/gtest.h>
 #include <open3d/geometry/TriangleMesh.h>
 
+#include "recon/hull/test_util.h"
+
 namespace viewsphere {
 namespace {
 
 using ::testing::HasSubstr;
 
-// A ray from `origin` along `direction` (not normalised), t > 0.
-using Intersects = std::function<bool(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction)>;
-
-bool HitsUnitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
-  // |o + t d|^2 = 1 with t > 0.
-  const double a = d.squaredNorm(), b = 2.0 * o.dot(d), c = o.squaredNorm() - 1.0;
-  const double disc = b * b - 4 * a * c;
-  if (disc < 0) return false;
-  return (-b + std::sqrt(disc)) > 0;
-}
+using hull_test::HitsUnitSphere;
+using hull_test::Intersects;
 
 // The axis-aligned cube [-0.8, 0.8]^3 (slab test).
 bool HitsCube(const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
@@ -39,8 +33,6 @@ bool HitsCube(const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
   return t0 <= t1;
 }
 
-Eigen::Vector3d Center(const Rigid3d& cam_from_world) { return -(cam_from_world.rotation.conjugate() * cam_from_world.translation); }
-
 // Cameras on three rings (elevations -40°, 0°, 40°) 4 units from the origin,
 // looking at it; masks from the object's rays through every pixel centre.
 class VisualHullTest : public ::testing::Test {
@@ -51,28 +43,14 @@ class VisualHullTest : public ::testing::Test {
   void MakeViews(const Intersects& object) {
     views_.clear();
     object_ = object;
-    CameraIntrinsics camera;
-    camera.model = "PINHOLE";
-    camera.width = camera.height = kSize;
-    camera.params = {kFocal, kFocal, 0.5 * kSize, 0.5 * kSize};
     const std::vector<std::pair<double, int>> rings = {{-40.0, 8}, {0.0, 12}, {40.0, 8}};
     for (const auto& [elevation_deg, count] : rings) {
       for (int i = 0; i < count; ++i) {
         const double az = (i + 0.37) * 2.0 * M_PI / count, el = elevation_deg * M_PI / 180.0;
         const Eigen::Vector3d eye = 4.0 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
                                                           std::sin(el));
-        HullView view;
-        view.name = "view" + std::to_string(views_.size());
-        view.camera = camera;
-        view.cam_from_world = LookAt(eye, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
-        view.mask = cv::Mat(kSize, kSize, CV_8UC1, cv::Scalar(0));
-        const Eigen::Matrix3d world_from_cam = view.cam_from_world.rotation.conjugate().toRotationMatrix();
-        for (int r = 0; r < kSize; ++r)
-          for (int c = 0; c < kSize; ++c) {
-            const Eigen::Vector3d ray((c + 0.5 - 0.5 * kSize) / kFocal, (r + 0.5 - 0.5 * kSize) / kFocal, 1.0);
-            if (object(eye, world_from_cam * ray)) view.mask.at<uint8_t>(r, c) = 255;
-          }
-        views_.push_back(std::move(view));
+        views_.push_back(
+            hull_test::AnalyticView("view" + std::to_string(views_.size()), eye, kSize, kSize, kFocal, object));
       }
     }
   }
@@ -94,7 +72,7 @@ class VisualHullTest : public ::testing::Test {
   // Inside the analytic hull: the ray from every camera through `x` hits the object.
   bool InAnalyticHull(const Eigen::Vector3d& x) const {
     for (const HullView& view : views_) {
-      const Eigen::Vector3d eye = Center(view.cam_from_world);
+      const Eigen::Vector3d eye = CameraCenter(view.cam_from_world);
       if (!object_(eye, x - eye)) return false;
     }
     return true;
