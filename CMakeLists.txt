@@ -67,6 +67,8 @@ pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
 pkg_check_modules(LIBCAMERA REQUIRED IMPORTED_TARGET libcamera)
 pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
 pkg_check_modules(OPENGL REQUIRED IMPORTED_TARGET opengl)
+# Dear ImGui 1.86 (libimgui-dev; its static library holds the GLFW and OpenGL 3 backends).
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
 
 if(VIEWSPHERE_BUILD_TESTS)
   enable_testing()

@@ -24,6 +24,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/v4l2.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/replay.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/session.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/intrinsics.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/gl.cmake)
 
 viewsphere_add_test(capture_core_test
   SOURCES frame_source_test.cc frame_queue_test.cc exif_test.cc stats_test.cc

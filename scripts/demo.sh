@@ -2,7 +2,8 @@
 # The main job on a built-in default, no camera or data needed: set up (builds
 # only the viewsphere executable), run the whole guided capture on the
 # synthetic world (a simulated person follows the hints, every shot goes
-# through the real SfM), then densify, clean, mesh and measure the result.
+# through the real SfM), then densify, clean, mesh and measure the result, and
+# write SESSION/report.html with pictures of it.
 # Each step prints what it does and how long it took.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,4 +26,6 @@ run "dense point cloud" ./build/viewsphere dense "$SESSION"
 run "cleanup (outliers, table plane, background)" ./build/viewsphere clean "$SESSION"
 run "surface mesh" ./build/viewsphere mesh "$SESSION"
 run "size in real units" ./build/viewsphere measure "$SESSION"
+run "report with pictures (drawn offscreen)" ./build/viewsphere report "$SESSION"
 echo "session: $SESSION (model/, dense/cleaned.ply, mesh/mesh.ply, measure.json)"
+echo "open this in a browser: $(cd "$SESSION" && pwd)/report.html"

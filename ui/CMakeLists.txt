@@ -7,6 +7,8 @@
 #             binding the Options structs of the lower layers; cli/bench/ holds
 #             the benchmarks that are subcommands (`viewsphere bench ...`).
 #             May include: everything below, and ui/session/.
-#   gui/      the window (GLFW + Dear ImGui); may include ui/session/, never cli/.
+#   gui/      the window's drawing (headless GL in tests and `report`; GLFW +
+#             Dear ImGui screens); may include ui/session/, never cli/.
 add_subdirectory(session)
+add_subdirectory(gui)
 add_subdirectory(cli)

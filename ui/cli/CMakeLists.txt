@@ -1,7 +1,7 @@
 # ui/cli/: the viewsphere executable and its subcommands (CLI11). The CLI binds
 # the same Options structs the lower layers define; the loop commands run on
 # ui/session/. bench/ holds the subcommands that are benchmarks.
-# May include: capture/, recon/, guidance/, fixtures/, ui/session/.
+# May include: capture/, recon/, guidance/, fixtures/, ui/session/, ui/gui/.
 add_executable(viewsphere
   main.cc
   terminal.cc
@@ -17,9 +17,10 @@ add_executable(viewsphere
   cmd_hull.cc
   cmd_measure.cc
   cmd_export.cc
+  cmd_report.cc
   bench/cmd_bench.cc
   bench/guidance_bench.cc)
-target_link_libraries(viewsphere PRIVATE viewsphere_ui_session CLI11::CLI11)
+target_link_libraries(viewsphere PRIVATE viewsphere_ui_gui viewsphere_ui_session CLI11::CLI11)
 # build/viewsphere, where the README and scripts expect it.
 set_target_properties(viewsphere PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 

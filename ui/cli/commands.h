@@ -31,6 +31,7 @@ void AddMeshCommand(CLI::App* app, CommandContext* context);
 void AddHullCommand(CLI::App* app, CommandContext* context);
 void AddMeasureCommand(CLI::App* app, CommandContext* context);
 void AddExportCommand(CLI::App* app, CommandContext* context);
+void AddReportCommand(CLI::App* app, CommandContext* context);
 
 // `viewsphere resume` of a demo session (cmd_demo.cc).
 int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);

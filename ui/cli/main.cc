@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
     AddHullCommand(&app, &context);
     AddMeasureCommand(&app, &context);
     AddExportCommand(&app, &context);
+    AddReportCommand(&app, &context);
     CLI11_PARSE(app, argc, argv);
     return context.exit_code;
   });

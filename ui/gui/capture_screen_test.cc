@@ -1,0 +1,283 @@
+// The capture screen: the hint arrow points where the person must go in
+// their own image (rolled camera included) and shrinks toward the target;
+// the banner, the strip and the icosahedron carry the loop's data into the
+// pixels; buttons and keys give the actions (headless ImGui on llvmpipe).
+#include "ui/gui/capture_screen.h"
+
+#include <cmath>
+#include <cstdlib>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <gtest/gtest.h>
+
+#include "ui/gui/figures.h"
+
+namespace viewsphere {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A camera of the ring, at `azimuth`/`elevation` (degrees) and `distance` object radii, looking at the centre.
+Rigid3d RingCamera(double azimuth, double elevation, double distance, double roll_deg = 0.0) {
+  SphericalPose pose;
+  pose.azimuth_deg = azimuth;
+  pose.elevation_deg = elevation;
+  pose.distance = distance;
+  const Rigid3d upright = LookAt(PositionFromSpherical(pose), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+  // Roll about the optical axis (positive: the image turns clockwise as seen by the person).
+  const Eigen::Quaterniond roll(Eigen::AngleAxisd(roll_deg * kPi / 180.0, Eigen::Vector3d::UnitZ()));
+  return Rigid3d(roll * upright.rotation, roll * upright.translation);
+}
+
+ObjectFrame UnitFrame() {
+  ObjectFrame frame;  // centre 0, axes = world, radius 1
+  return frame;
+}
+
+Hint HorizontalHint(const ObjectFrame& frame, double from_azimuth, double to_azimuth, double to_elevation = 10.0,
+                    double to_distance = 4.0) {
+  Hint hint;
+  hint.kind = HintKind::kHorizontal;
+  hint.from.azimuth_deg = from_azimuth;
+  hint.from.elevation_deg = 10.0;
+  hint.from.distance = 4.0;
+  hint.target.azimuth_deg = to_azimuth;
+  hint.target.elevation_deg = to_elevation;
+  hint.target.distance = to_distance;
+  FinishHint(frame, HintOptions(), &hint);
+  return hint;
+}
+
+TEST(HintArrowTest, PointsWhereThePersonMustGoInTheirOwnImage) {
+  const ObjectFrame frame = UnitFrame();
+  const HintOptions options;
+  const Rigid3d camera = RingCamera(0.0, 10.0, 4.0);
+  // Counter-clockwise seen from above is to the right for a camera looking in.
+  const HintArrow right = ComputeHintArrow(camera, frame, HorizontalHint(frame, 0.0, 30.0), options);
+  ASSERT_TRUE(right.valid);
+  EXPECT_GT(right.direction.x(), 0.95) << right.direction.transpose();
+  EXPECT_NE(right.words.find("right"), std::string::npos) << right.words;
+  const HintArrow left = ComputeHintArrow(camera, frame, HorizontalHint(frame, 0.0, -30.0), options);
+  EXPECT_LT(left.direction.x(), -0.95) << left.direction.transpose();
+  // Higher: up in the image (y down).
+  const HintArrow up = ComputeHintArrow(camera, frame, HorizontalHint(frame, 0.0, 0.0, 45.0), options);
+  EXPECT_LT(up.direction.y(), -0.9) << up.direction.transpose();
+  // A camera rolled 90°: "right around the object" is along the image's vertical.
+  const HintArrow rolled = ComputeHintArrow(RingCamera(0.0, 10.0, 4.0, 90.0), frame, HorizontalHint(frame, 0.0, 30.0),
+                                            options);
+  EXPECT_GT(std::abs(rolled.direction.y()), 0.95) << rolled.direction.transpose();
+  // Upside down: mirrored.
+  const HintArrow flipped = ComputeHintArrow(RingCamera(0.0, 10.0, 4.0, 180.0), frame,
+                                             HorizontalHint(frame, 0.0, 30.0), options);
+  EXPECT_LT(flipped.direction.x(), -0.95) << flipped.direction.transpose();
+}
+
+TEST(HintArrowTest, ShrinksTowardTheTargetAndSaysWhenThere) {
+  const ObjectFrame frame = UnitFrame();
+  const HintOptions options;
+  const Hint hint = HorizontalHint(frame, 0.0, 40.0);
+  const HintArrow far = ComputeHintArrow(RingCamera(0.0, 10.0, 4.0), frame, hint, options);
+  const HintArrow nearer = ComputeHintArrow(RingCamera(25.0, 10.0, 4.0), frame, hint, options);
+  const HintArrow there = ComputeHintArrow(RingCamera(39.0, 10.0, 4.1), frame, hint, options);
+  EXPECT_NEAR(far.angle_to_target_deg, 40.0 * std::cos(10.0 * kPi / 180.0), 1.0);
+  EXPECT_GT(far.length_fraction, nearer.length_fraction);
+  EXPECT_FALSE(far.at_target);
+  EXPECT_FALSE(nearer.at_target);
+  EXPECT_TRUE(there.at_target);
+  // At the right angle but too far away is not there.
+  EXPECT_FALSE(ComputeHintArrow(RingCamera(40.0, 10.0, 6.0), frame, hint, options).at_target);
+  // No target (start, complete): no arrow.
+  Hint start;
+  EXPECT_FALSE(ComputeHintArrow(RingCamera(0.0, 10.0, 4.0), frame, start, options).valid);
+}
+
+class CaptureScreenTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    StatusOr<std::unique_ptr<GlContext>> context = CreateHeadlessGlContext();
+    ASSERT_TRUE(context.ok()) << context.status().ToString();
+    context_ = context->release();
+    StatusOr<std::unique_ptr<SceneRenderer>> renderer = SceneRenderer::Create(context_);
+    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
+    renderer_ = renderer->release();
+    StatusOr<std::unique_ptr<ImGuiLayer>> layer = ImGuiLayer::Create(context_);
+    ASSERT_TRUE(layer.ok()) << layer.status().ToString();
+    layer_ = layer->release();
+  }
+  static void TearDownTestSuite() {
+    delete layer_;
+    delete renderer_;
+    delete context_;
+  }
+
+  // A localized live pose at azimuth 0 and a hint toward `to_azimuth`, faces
+  // with certainty f / 19, and shots of each status.
+  static CaptureScreenData Data(double to_azimuth, bool would_register) {
+    CaptureScreenData data;
+    data.preview = cv::Mat(480, 640, CV_8UC3, cv::Scalar(120, 110, 100));
+    data.has_frame = true;
+    data.frame = UnitFrame();
+    data.hint = HorizontalHint(data.frame, 0.0, to_azimuth);
+    LivePose live;
+    live.localized = true;
+    live.would_register = would_register;
+    live.message = would_register ? "" : "too few model points in view";
+    live.cam_from_world = RingCamera(0.0, 10.0, 4.0);
+    data.live = live;
+    for (int f = 0; f < Icosahedron::kNumFaces; ++f) {
+      FaceCertainty c;
+      c.face = f;
+      c.certainty = f / 19.0;
+      c.reachable = f < 15;
+      data.faces.push_back(c);
+    }
+    const ShotStatus statuses[] = {ShotStatus::kRegistered, ShotStatus::kRegistered, ShotStatus::kRejected,
+                                   ShotStatus::kFailed, ShotStatus::kCaptured};
+    for (int i = 0; i < 5; ++i) {
+      ShotTile tile;
+      tile.id = i + 1;
+      tile.status = statuses[i];
+      tile.reason = tile.status == ShotStatus::kRejected ? "upside down" : "";
+      data.shots.push_back(tile);
+    }
+    data.last_status = ShotStatus::kRegistered;
+    data.last_message = "registered (212 inliers)";
+    return data;
+  }
+
+  static int CountColor(const cv::Mat& image, const Eigen::AlignedBox2d& box, const Eigen::Vector3i& rgb,
+                        int tolerance, Eigen::Vector2d* centroid = nullptr) {
+    int n = 0;
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    for (int row = std::max(0, static_cast<int>(box.min().y())); row < std::min(image.rows, static_cast<int>(box.max().y())); ++row)
+      for (int col = std::max(0, static_cast<int>(box.min().x())); col < std::min(image.cols, static_cast<int>(box.max().x())); ++col) {
+        const cv::Vec3b p = image.at<cv::Vec3b>(row, col);
+        if (std::abs(p[2] - rgb.x()) <= tolerance && std::abs(p[1] - rgb.y()) <= tolerance &&
+            std::abs(p[0] - rgb.z()) <= tolerance) {
+          ++n;
+          sum += Eigen::Vector2d(col + 0.5, row + 0.5);
+        }
+      }
+    if (centroid && n > 0) *centroid = sum / n;
+    return n;
+  }
+
+  static GlContext* context_;
+  static SceneRenderer* renderer_;
+  static ImGuiLayer* layer_;
+};
+GlContext* CaptureScreenTest::context_ = nullptr;
+SceneRenderer* CaptureScreenTest::renderer_ = nullptr;
+ImGuiLayer* CaptureScreenTest::layer_ = nullptr;
+
+TEST_F(CaptureScreenTest, TheArrowOnTheImagePointsToTheHintsSide) {
+  CaptureScreen screen(layer_, renderer_);
+  for (const double to_azimuth : {30.0, -30.0}) {
+    StatusOr<CaptureScreen::Frame> frame = screen.Draw(Data(to_azimuth, true), GuiInput(), 1280, 720);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    ASSERT_EQ(frame->image.cols, 1280);
+    if (const char* dir = std::getenv("VIEWSPHERE_SCREENSHOTS"))
+      cv::imwrite(std::string(dir) + "/capture_arrow_" + std::to_string(static_cast<int>(to_azimuth)) + ".png",
+                  frame->image);
+    const CaptureScreenLayout& layout = screen.layout();
+    ASSERT_TRUE(layout.arrow.valid);
+    Eigen::Vector2d centroid;
+    // The middle band of the image (the words above it are in the arrow's colour too).
+    const Eigen::Vector2d c = layout.preview.center();
+    const Eigen::AlignedBox2d band(Eigen::Vector2d(layout.preview.min().x(), c.y() - 120),
+                                   Eigen::Vector2d(layout.preview.max().x(), c.y() + 120));
+    const int pixels = CountColor(frame->image, band, ArrowColor(), 12, &centroid);
+    EXPECT_GT(pixels, 800) << "azimuth " << to_azimuth;
+    // Measured on the pixels: the arrow's mass lies on the hint's side of the image centre.
+    const double offset = centroid.x() - layout.preview.center().x();
+    if (to_azimuth > 0) EXPECT_GT(offset, 30.0) << centroid.transpose();
+    else EXPECT_LT(offset, -30.0) << centroid.transpose();
+    EXPECT_LT(std::abs(centroid.y() - layout.preview.center().y()), 20.0) << centroid.transpose();
+  }
+}
+
+TEST_F(CaptureScreenTest, TheBannerSaysWhetherAShotHereWouldRegister) {
+  CaptureScreen screen(layer_, renderer_);
+  StatusOr<CaptureScreen::Frame> yes = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);
+  ASSERT_TRUE(yes.ok());
+  const Eigen::AlignedBox2d banner = screen.layout().banner;
+  const double area = banner.volume();
+  EXPECT_GT(CountColor(yes->image, banner, WouldRegisterColor(), 25), 0.5 * area);
+  EXPECT_LT(CountColor(yes->image, banner, WouldNotRegisterColor(), 25), 0.05 * area);
+  StatusOr<CaptureScreen::Frame> no = screen.Draw(Data(30.0, false), GuiInput(), 1280, 720);
+  ASSERT_TRUE(no.ok());
+  EXPECT_GT(CountColor(no->image, banner, WouldNotRegisterColor(), 25), 0.5 * area);
+  EXPECT_LT(CountColor(no->image, banner, WouldRegisterColor(), 25), 0.05 * area);
+}
+
+TEST_F(CaptureScreenTest, TheStripShowsEveryShotInItsStatusColour) {
+  CaptureScreen screen(layer_, renderer_);
+  const CaptureScreenData data = Data(30.0, true);
+  StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(frame.ok());
+  ASSERT_EQ(screen.layout().tiles.size(), data.shots.size());
+  for (size_t i = 0; i < data.shots.size(); ++i) {
+    const Eigen::AlignedBox2d& tile = screen.layout().tiles[i];
+    ASSERT_FALSE(tile.isEmpty()) << i;
+    EXPECT_GT(CountColor(frame->image, tile, StatusColor(data.shots[i].status), 10), 0.5 * tile.volume())
+        << "shot " << data.shots[i].id;
+  }
+}
+
+TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
+  CaptureScreen screen(layer_, renderer_);
+  StatusOr<CaptureScreen::Frame> frame = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);
+  ASSERT_TRUE(frame.ok());
+  const Eigen::AlignedBox2d widget = screen.layout().icosahedron;
+  // Seen from the camera's side (azimuth 0, elevation 10): several band faces
+  // of different certainty, each a patch of its colour.
+  int faces_seen = 0;
+  for (int f = 5; f < 15; ++f) {
+    const Eigen::Vector3f c = 255.0f * CertaintyColor(f / 19.0);
+    faces_seen += CountColor(frame->image, widget, Eigen::Vector3i(std::lround(c.x()), std::lround(c.y()),
+                                                                   std::lround(c.z())), 3) > 200;
+  }
+  EXPECT_GE(faces_seen, 3);
+}
+
+TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
+  CaptureScreen screen(layer_, renderer_);
+  const CaptureScreenData data = Data(30.0, true);
+  ASSERT_TRUE(screen.Draw(data, GuiInput(), 1280, 720).ok());
+  const Eigen::Vector2d shoot = screen.layout().shoot_button.center();
+  GuiInput press;
+  press.mouse_x = static_cast<float>(shoot.x());
+  press.mouse_y = static_cast<float>(shoot.y());
+  press.mouse_down[0] = true;
+  StatusOr<CaptureScreen::Frame> down = screen.Draw(data, press, 1280, 720);
+  ASSERT_TRUE(down.ok());
+  EXPECT_FALSE(down->actions.shoot);  // a click is a press and a release
+  GuiInput release = press;
+  release.mouse_down[0] = false;
+  StatusOr<CaptureScreen::Frame> up = screen.Draw(data, release, 1280, 720);
+  ASSERT_TRUE(up.ok());
+  EXPECT_TRUE(up->actions.shoot);
+  EXPECT_FALSE(up->actions.finish);
+  // Right click on the failed shot's tile asks to remove it.
+  const Eigen::Vector2d tile = screen.layout().tiles[3].center();
+  GuiInput right;
+  right.mouse_x = static_cast<float>(tile.x());
+  right.mouse_y = static_cast<float>(tile.y());
+  right.mouse_down[1] = true;
+  StatusOr<CaptureScreen::Frame> clicked = screen.Draw(data, right, 1280, 720);
+  ASSERT_TRUE(clicked.ok());
+  EXPECT_EQ(clicked->actions.remove_shot, 4);
+  // Keys.
+  GuiInput keys;
+  keys.keys = " af";
+  StatusOr<CaptureScreen::Frame> typed = screen.Draw(data, keys, 1280, 720);
+  ASSERT_TRUE(typed.ok());
+  EXPECT_TRUE(typed->actions.shoot);
+  EXPECT_TRUE(typed->actions.toggle_auto);
+  EXPECT_TRUE(typed->actions.finish);
+  EXPECT_FALSE(typed->actions.undo);
+}
+
+}  // namespace
+}  // namespace viewsphere

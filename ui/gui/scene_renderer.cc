@@ -1,0 +1,234 @@
+#include "ui/gui/scene_renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#define GL_GLEXT_PROTOTYPES
+#include <GL/glcorearb.h>
+
+#include <opencv2/imgproc.hpp>
+
+namespace viewsphere {
+namespace {
+
+const char* kVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 a_position;
+layout(location = 1) in vec3 a_color;
+uniform mat4 u_clip_from_world;
+uniform float u_point_size;
+out vec3 v_color;
+void main() {
+  gl_Position = u_clip_from_world * vec4(a_position, 1.0);
+  gl_PointSize = u_point_size;
+  v_color = a_color;
+}
+)";
+
+const char* kFragmentShader = R"(#version 330 core
+in vec3 v_color;
+out vec4 o_color;
+void main() { o_color = vec4(v_color, 1.0); }
+)";
+
+}  // namespace
+
+Status SceneRenderOptions::Check() const {
+  if (msaa_samples != 1 && msaa_samples != 2 && msaa_samples != 4 && msaa_samples != 8)
+    return Status(StatusCode::kInvalidArgument, "scene msaa_samples must be 1, 2, 4 or 8");
+  if (!background.allFinite() || background.minCoeff() < 0.0f || background.maxCoeff() > 1.0f)
+    return Status(StatusCode::kInvalidArgument, "scene background must be RGB in [0, 1]");
+  return Status::Ok();
+}
+
+struct SceneRenderer::Impl {
+  GlContext* gl = nullptr;
+  GLuint program = 0;
+  GLint u_clip_from_world = -1, u_point_size = -1;
+  int max_samples = 1;
+  GLuint vao = 0, vbo = 0;
+  int fb_width = 0, fb_height = 0, fb_samples = 0;
+  GLuint ms_fbo = 0, ms_color = 0, ms_depth = 0;        // drawn into (multisampled when samples > 1)
+  GLuint resolve_fbo = 0, resolve_color = 0;            // read back from
+  cv::Mat readback;
+
+  void FreeFramebuffers() {
+    for (GLuint* fbo : {&ms_fbo, &resolve_fbo})
+      if (*fbo) glDeleteFramebuffers(1, fbo);
+    for (GLuint* rb : {&ms_color, &ms_depth, &resolve_color})
+      if (*rb) glDeleteRenderbuffers(1, rb);
+    ms_fbo = resolve_fbo = ms_color = ms_depth = resolve_color = 0;
+    fb_width = fb_height = fb_samples = 0;
+  }
+
+  Status EnsureFramebuffers(int width, int height, int samples) {
+    if (width == fb_width && height == fb_height && samples == fb_samples) return Status::Ok();
+    FreeFramebuffers();
+    glGenRenderbuffers(1, &ms_color);
+    glBindRenderbuffer(GL_RENDERBUFFER, ms_color);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples > 1 ? samples : 0, GL_RGBA8, width, height);
+    glGenRenderbuffers(1, &ms_depth);
+    glBindRenderbuffer(GL_RENDERBUFFER, ms_depth);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples > 1 ? samples : 0, GL_DEPTH_COMPONENT24, width,
+                                     height);
+    glGenFramebuffers(1, &ms_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, ms_fbo);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, ms_color);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, ms_depth);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+      return Status(StatusCode::kInternal, "scene framebuffer is incomplete");
+    glGenRenderbuffers(1, &resolve_color);
+    glBindRenderbuffer(GL_RENDERBUFFER, resolve_color);
+    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width, height);
+    glGenFramebuffers(1, &resolve_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, resolve_fbo);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, resolve_color);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+      return Status(StatusCode::kInternal, "scene resolve framebuffer is incomplete");
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glBindRenderbuffer(GL_RENDERBUFFER, 0);
+    fb_width = width;
+    fb_height = height;
+    fb_samples = samples;
+    return Status::Ok();
+  }
+
+  // Draws `positions`/`colors` as `mode` (interleaved upload).
+  void DrawArrays(GLenum mode, const std::vector<Eigen::Vector3f>& positions,
+                  const std::vector<Eigen::Vector3f>& colors) {
+    if (positions.empty()) return;
+    std::vector<float> data;
+    data.reserve(positions.size() * 6);
+    for (size_t i = 0; i < positions.size(); ++i) {
+      data.insert(data.end(), positions[i].data(), positions[i].data() + 3);
+      data.insert(data.end(), colors[i].data(), colors[i].data() + 3);
+    }
+    glBindBuffer(GL_ARRAY_BUFFER, vbo);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * sizeof(float)), data.data(), GL_STREAM_DRAW);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+    glEnableVertexAttribArray(1);
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+    glDrawArrays(mode, 0, static_cast<GLsizei>(positions.size()));
+  }
+};
+
+SceneRenderer::SceneRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+SceneRenderer::~SceneRenderer() {
+  if (!impl_ || !impl_->gl || !impl_->gl->MakeCurrent().ok()) return;
+  impl_->FreeFramebuffers();
+  if (impl_->vbo) glDeleteBuffers(1, &impl_->vbo);
+  if (impl_->vao) glDeleteVertexArrays(1, &impl_->vao);
+  if (impl_->program) glDeleteProgram(impl_->program);
+  impl_->gl->Release();
+}
+
+StatusOr<std::unique_ptr<SceneRenderer>> SceneRenderer::Create(GlContext* context) {
+  VS_CHECK(context != nullptr);
+  auto impl = std::make_unique<Impl>();
+  impl->gl = context;
+  VS_RETURN_IF_ERROR(context->MakeCurrent());
+  StatusOr<unsigned> program = LinkGlProgram(kVertexShader, kFragmentShader);
+  if (!program.ok()) {
+    context->Release();
+    return program.status();
+  }
+  impl->program = *program;
+  impl->u_clip_from_world = glGetUniformLocation(impl->program, "u_clip_from_world");
+  impl->u_point_size = glGetUniformLocation(impl->program, "u_point_size");
+  glGetIntegerv(GL_MAX_SAMPLES, &impl->max_samples);
+  glGenVertexArrays(1, &impl->vao);
+  glGenBuffers(1, &impl->vbo);
+  const bool ok = glGetError() == GL_NO_ERROR;
+  context->Release();
+  std::unique_ptr<SceneRenderer> renderer(new SceneRenderer(std::move(impl)));
+  if (!ok) return Status(StatusCode::kInternal, "OpenGL error while setting up the scene renderer");
+  return renderer;
+}
+
+StatusOr<cv::Mat> SceneRenderer::Render(const Scene& scene, const ViewCamera& camera,
+                                        const SceneRenderOptions& options) {
+  VS_RETURN_IF_ERROR(camera.Check());
+  VS_RETURN_IF_ERROR(options.Check());
+  VS_CHECK(scene.point_positions.size() == scene.point_colors.size());
+  VS_CHECK(scene.line_positions.size() == scene.line_colors.size() && scene.line_positions.size() % 2 == 0);
+  VS_CHECK(scene.triangle_positions.size() == scene.triangle_colors.size() &&
+           scene.triangle_positions.size() % 3 == 0);
+  const int width = camera.width, height = camera.height;
+
+  // Near and far planes around what lies in front of the camera.
+  const Rigid3d cam_from_world = camera.CamFromWorld();
+  double z_max = 0.0;
+  const Eigen::AlignedBox3d box = scene.Bounds();
+  if (!box.isEmpty())
+    for (int i = 0; i < 8; ++i)
+      z_max = std::max(z_max, (cam_from_world * box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(i))).z());
+  const double z_far = std::max(1.5 * z_max, 1e-3);
+  const double z_near = z_far * 1e-4;
+
+  // Window coordinates (origin bottom-left) of a point are (u, height - v),
+  // u, v its ViewCamera::Project pixel coordinates.
+  const double f = camera.FocalPx();
+  Eigen::Matrix4d clip_from_cam = Eigen::Matrix4d::Zero();
+  clip_from_cam(0, 0) = 2.0 * f / width;
+  clip_from_cam(1, 1) = -2.0 * f / height;
+  clip_from_cam(2, 2) = (z_far + z_near) / (z_far - z_near);
+  clip_from_cam(2, 3) = -2.0 * z_far * z_near / (z_far - z_near);
+  clip_from_cam(3, 2) = 1.0;
+  Eigen::Matrix4d cam_from_world_h = Eigen::Matrix4d::Identity();
+  cam_from_world_h.topRows<3>() = cam_from_world.ToMatrix();
+  const Eigen::Matrix4f clip_from_world = (clip_from_cam * cam_from_world_h).cast<float>();
+
+  Impl& r = *impl_;
+  VS_RETURN_IF_ERROR(r.gl->MakeCurrent());
+  const int samples = std::max(1, std::min(options.msaa_samples, r.max_samples));
+  if (Status fb = r.EnsureFramebuffers(width, height, samples); !fb.ok()) {
+    r.gl->Release();
+    return fb;
+  }
+  glBindFramebuffer(GL_FRAMEBUFFER, r.ms_fbo);
+  glViewport(0, 0, width, height);
+  glClearColor(options.background.x(), options.background.y(), options.background.z(), 1.0f);
+  glClearDepth(1.0);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LEQUAL);
+  glDisable(GL_CULL_FACE);
+  glEnable(GL_PROGRAM_POINT_SIZE);
+  glUseProgram(r.program);
+  glUniformMatrix4fv(r.u_clip_from_world, 1, GL_FALSE, clip_from_world.data());
+  glUniform1f(r.u_point_size, scene.point_size_px);
+  glBindVertexArray(r.vao);
+  // Triangles first, pushed back a little so that lines and points on their
+  // surface (edges, markers) win the depth test.
+  glEnable(GL_POLYGON_OFFSET_FILL);
+  glPolygonOffset(1.0f, 1.0f);
+  r.DrawArrays(GL_TRIANGLES, scene.triangle_positions, scene.triangle_colors);
+  glDisable(GL_POLYGON_OFFSET_FILL);
+  r.DrawArrays(GL_LINES, scene.line_positions, scene.line_colors);
+  r.DrawArrays(GL_POINTS, scene.point_positions, scene.point_colors);
+  // llvmpipe runs slower on the next frame when these stay bound.
+  glBindVertexArray(0);
+  glBindBuffer(GL_ARRAY_BUFFER, 0);
+  glUseProgram(0);
+
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, r.ms_fbo);
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, r.resolve_fbo);
+  glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, r.resolve_fbo);
+  r.readback.create(height, width, CV_8UC4);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, r.readback.data);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  const GLenum error = glGetError();
+  r.gl->Release();
+  if (error != GL_NO_ERROR)
+    return Status(StatusCode::kInternal, "OpenGL error " + std::to_string(error) + " while drawing a scene");
+  cv::Mat flipped, bgr;
+  cv::flip(r.readback, flipped, 0);
+  cv::cvtColor(flipped, bgr, cv::COLOR_RGBA2BGR);
+  return bgr;
+}
+
+}  // namespace viewsphere
