@@ -6,6 +6,7 @@
 # May include: capture/, recon/, guidance/, fixtures/, ui/session/. Never ui/cli/.
 add_library(viewsphere_ui_gui STATIC
   scene.cc
+  offscreen_target.cc
   scene_renderer.cc
   figures.cc
   report.cc

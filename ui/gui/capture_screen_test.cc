@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "ui/gui/figures.h"
+#include "ui/gui/test_util.h"
 
 namespace viewsphere {
 namespace {
@@ -95,21 +96,12 @@ TEST(HintArrowTest, ShrinksTowardTheTargetAndSaysWhenThere) {
 class CaptureScreenTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    StatusOr<std::unique_ptr<GlContext>> context = CreateHeadlessGlContext();
-    ASSERT_TRUE(context.ok()) << context.status().ToString();
-    context_ = context->release();
-    StatusOr<std::unique_ptr<SceneRenderer>> renderer = SceneRenderer::Create(context_);
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    renderer_ = renderer->release();
-    StatusOr<std::unique_ptr<ImGuiLayer>> layer = ImGuiLayer::Create(context_);
-    ASSERT_TRUE(layer.ok()) << layer.status().ToString();
-    layer_ = layer->release();
+    StatusOr<std::unique_ptr<HeadlessGui>> gui = MakeHeadlessGui();
+    ASSERT_TRUE(gui.ok()) << gui.status().ToString();
+    gui_ = gui->release();
   }
-  static void TearDownTestSuite() {
-    delete layer_;
-    delete renderer_;
-    delete context_;
-  }
+  static void TearDownTestSuite() { delete gui_; }
+  static CaptureScreen Screen() { return CaptureScreen(gui_->layer.get(), gui_->renderer.get()); }
 
   // A localized live pose at azimuth 0 and a hint toward `to_azimuth`, faces
   // with certainty f / 19, and shots of each status.
@@ -163,16 +155,12 @@ class CaptureScreenTest : public ::testing::Test {
     return n;
   }
 
-  static GlContext* context_;
-  static SceneRenderer* renderer_;
-  static ImGuiLayer* layer_;
+  static HeadlessGui* gui_;
 };
-GlContext* CaptureScreenTest::context_ = nullptr;
-SceneRenderer* CaptureScreenTest::renderer_ = nullptr;
-ImGuiLayer* CaptureScreenTest::layer_ = nullptr;
+HeadlessGui* CaptureScreenTest::gui_ = nullptr;
 
 TEST_F(CaptureScreenTest, TheArrowOnTheImagePointsToTheHintsSide) {
-  CaptureScreen screen(layer_, renderer_);
+  CaptureScreen screen = Screen();
   for (const double to_azimuth : {30.0, -30.0}) {
     StatusOr<CaptureScreen::Frame> frame = screen.Draw(Data(to_azimuth, true), GuiInput(), 1280, 720);
     ASSERT_TRUE(frame.ok()) << frame.status().ToString();
@@ -198,7 +186,7 @@ TEST_F(CaptureScreenTest, TheArrowOnTheImagePointsToTheHintsSide) {
 }
 
 TEST_F(CaptureScreenTest, TheBannerSaysWhetherAShotHereWouldRegister) {
-  CaptureScreen screen(layer_, renderer_);
+  CaptureScreen screen = Screen();
   StatusOr<CaptureScreen::Frame> yes = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);
   ASSERT_TRUE(yes.ok());
   const Eigen::AlignedBox2d banner = screen.layout().banner;
@@ -212,7 +200,7 @@ TEST_F(CaptureScreenTest, TheBannerSaysWhetherAShotHereWouldRegister) {
 }
 
 TEST_F(CaptureScreenTest, TheStripShowsEveryShotInItsStatusColour) {
-  CaptureScreen screen(layer_, renderer_);
+  CaptureScreen screen = Screen();
   const CaptureScreenData data = Data(30.0, true);
   StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, GuiInput(), 1280, 720);
   ASSERT_TRUE(frame.ok());
@@ -226,7 +214,7 @@ TEST_F(CaptureScreenTest, TheStripShowsEveryShotInItsStatusColour) {
 }
 
 TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
-  CaptureScreen screen(layer_, renderer_);
+  CaptureScreen screen = Screen();
   StatusOr<CaptureScreen::Frame> frame = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);
   ASSERT_TRUE(frame.ok());
   const Eigen::AlignedBox2d widget = screen.layout().icosahedron;
@@ -242,7 +230,7 @@ TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
 }
 
 TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
-  CaptureScreen screen(layer_, renderer_);
+  CaptureScreen screen = Screen();
   const CaptureScreenData data = Data(30.0, true);
   ASSERT_TRUE(screen.Draw(data, GuiInput(), 1280, 720).ok());
   const Eigen::Vector2d shoot = screen.layout().shoot_button.center();

@@ -5,13 +5,14 @@
 #define GL_GLEXT_PROTOTYPES
 #include <GL/glcorearb.h>
 
-#include <opencv2/imgproc.hpp>
+#include "ui/gui/offscreen_target.h"
 
 namespace viewsphere {
 
 StatusOr<std::unique_ptr<ImGuiLayer>> ImGuiLayer::Create(GlContext* context) {
   VS_CHECK(context != nullptr);
   std::unique_ptr<ImGuiLayer> layer(new ImGuiLayer());
+  layer->target_ = std::make_unique<OffscreenTarget>();
   layer->gl_ = context;
   VS_RETURN_IF_ERROR(context->MakeCurrent());
   IMGUI_CHECKVERSION();
@@ -32,8 +33,7 @@ ImGuiLayer::~ImGuiLayer() {
   if (!imgui_) return;
   if (gl_->MakeCurrent().ok()) {
     for (auto& [slot, texture] : textures_) glDeleteTextures(1, &texture.id);
-    if (fbo_) glDeleteFramebuffers(1, &fbo_);
-    if (color_) glDeleteRenderbuffers(1, &color_);
+    target_->Free();
     ImGui::SetCurrentContext(imgui_);
     if (backend_) ImGui_ImplOpenGL3_Shutdown();
     gl_->Release();
@@ -84,36 +84,16 @@ ImTextureID ImGuiLayer::Texture(const std::string& slot, const cv::Mat& bgr) {
 StatusOr<cv::Mat> ImGuiLayer::EndFrameToImage() {
   ImGui::SetCurrentContext(imgui_);
   ImGui::Render();
-  if (fb_width_ != width_ || fb_height_ != height_) {
-    if (fbo_) glDeleteFramebuffers(1, &fbo_);
-    if (color_) glDeleteRenderbuffers(1, &color_);
-    glGenRenderbuffers(1, &color_);
-    glBindRenderbuffer(GL_RENDERBUFFER, color_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width_, height_);
-    glGenFramebuffers(1, &fbo_);
-    glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color_);
-    glBindRenderbuffer(GL_RENDERBUFFER, 0);
-    fb_width_ = width_;
-    fb_height_ = height_;
+  if (Status bound = target_->Bind(width_, height_, 1); !bound.ok()) {
+    gl_->Release();
+    return bound;
   }
-  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
-  glViewport(0, 0, width_, height_);
   glClearColor(0.08f, 0.08f, 0.09f, 1.0f);
   glClear(GL_COLOR_BUFFER_BIT);
   ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-  cv::Mat rgba(height_, width_, CV_8UC4);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data);
-  glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  const GLenum error = glGetError();
+  StatusOr<cv::Mat> image = target_->ReadBgr();
   gl_->Release();
-  if (error != GL_NO_ERROR)
-    return Status(StatusCode::kInternal, "OpenGL error " + std::to_string(error) + " while drawing a screen");
-  cv::Mat flipped, bgr;
-  cv::flip(rgba, flipped, 0);
-  cv::cvtColor(flipped, bgr, cv::COLOR_RGBA2BGR);
-  return bgr;
+  return image;
 }
 
 }  // namespace viewsphere

@@ -18,6 +18,8 @@
 
 namespace viewsphere {
 
+class OffscreenTarget;
+
 // One frame's input.
 struct GuiInput {
   // Mouse position, pixels from the top-left corner; negative = outside.
@@ -56,8 +58,7 @@ class ImGuiLayer {
   ImGuiContext* imgui_ = nullptr;
   bool backend_ = false;
   int width_ = 0, height_ = 0;
-  unsigned fbo_ = 0, color_ = 0;
-  int fb_width_ = 0, fb_height_ = 0;
+  std::unique_ptr<OffscreenTarget> target_;
   struct SlotTexture {
     unsigned id = 0;
     int width = 0, height = 0;

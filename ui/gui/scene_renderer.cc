@@ -7,7 +7,8 @@
 #define GL_GLEXT_PROTOTYPES
 #include <GL/glcorearb.h>
 
-#include <opencv2/imgproc.hpp>
+#include "ui/gui/offscreen_target.h"
+
 
 namespace viewsphere {
 namespace {
@@ -47,51 +48,7 @@ struct SceneRenderer::Impl {
   GLint u_clip_from_world = -1, u_point_size = -1;
   int max_samples = 1;
   GLuint vao = 0, vbo = 0;
-  int fb_width = 0, fb_height = 0, fb_samples = 0;
-  GLuint ms_fbo = 0, ms_color = 0, ms_depth = 0;        // drawn into (multisampled when samples > 1)
-  GLuint resolve_fbo = 0, resolve_color = 0;            // read back from
-  cv::Mat readback;
-
-  void FreeFramebuffers() {
-    for (GLuint* fbo : {&ms_fbo, &resolve_fbo})
-      if (*fbo) glDeleteFramebuffers(1, fbo);
-    for (GLuint* rb : {&ms_color, &ms_depth, &resolve_color})
-      if (*rb) glDeleteRenderbuffers(1, rb);
-    ms_fbo = resolve_fbo = ms_color = ms_depth = resolve_color = 0;
-    fb_width = fb_height = fb_samples = 0;
-  }
-
-  Status EnsureFramebuffers(int width, int height, int samples) {
-    if (width == fb_width && height == fb_height && samples == fb_samples) return Status::Ok();
-    FreeFramebuffers();
-    glGenRenderbuffers(1, &ms_color);
-    glBindRenderbuffer(GL_RENDERBUFFER, ms_color);
-    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples > 1 ? samples : 0, GL_RGBA8, width, height);
-    glGenRenderbuffers(1, &ms_depth);
-    glBindRenderbuffer(GL_RENDERBUFFER, ms_depth);
-    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples > 1 ? samples : 0, GL_DEPTH_COMPONENT24, width,
-                                     height);
-    glGenFramebuffers(1, &ms_fbo);
-    glBindFramebuffer(GL_FRAMEBUFFER, ms_fbo);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, ms_color);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, ms_depth);
-    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-      return Status(StatusCode::kInternal, "scene framebuffer is incomplete");
-    glGenRenderbuffers(1, &resolve_color);
-    glBindRenderbuffer(GL_RENDERBUFFER, resolve_color);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width, height);
-    glGenFramebuffers(1, &resolve_fbo);
-    glBindFramebuffer(GL_FRAMEBUFFER, resolve_fbo);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, resolve_color);
-    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-      return Status(StatusCode::kInternal, "scene resolve framebuffer is incomplete");
-    glBindFramebuffer(GL_FRAMEBUFFER, 0);
-    glBindRenderbuffer(GL_RENDERBUFFER, 0);
-    fb_width = width;
-    fb_height = height;
-    fb_samples = samples;
-    return Status::Ok();
-  }
+  OffscreenTarget target;
 
   // Draws `positions`/`colors` as `mode` (interleaved upload).
   void DrawArrays(GLenum mode, const std::vector<Eigen::Vector3f>& positions,
@@ -117,7 +74,7 @@ SceneRenderer::SceneRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)
 
 SceneRenderer::~SceneRenderer() {
   if (!impl_ || !impl_->gl || !impl_->gl->MakeCurrent().ok()) return;
-  impl_->FreeFramebuffers();
+  impl_->target.Free();
   if (impl_->vbo) glDeleteBuffers(1, &impl_->vbo);
   if (impl_->vao) glDeleteVertexArrays(1, &impl_->vao);
   if (impl_->program) glDeleteProgram(impl_->program);
@@ -183,12 +140,10 @@ StatusOr<cv::Mat> SceneRenderer::Render(const Scene& scene, const ViewCamera& ca
   Impl& r = *impl_;
   VS_RETURN_IF_ERROR(r.gl->MakeCurrent());
   const int samples = std::max(1, std::min(options.msaa_samples, r.max_samples));
-  if (Status fb = r.EnsureFramebuffers(width, height, samples); !fb.ok()) {
+  if (Status bound = r.target.Bind(width, height, samples); !bound.ok()) {
     r.gl->Release();
-    return fb;
+    return bound;
   }
-  glBindFramebuffer(GL_FRAMEBUFFER, r.ms_fbo);
-  glViewport(0, 0, width, height);
   glClearColor(options.background.x(), options.background.y(), options.background.z(), 1.0f);
   glClearDepth(1.0);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -213,22 +168,9 @@ StatusOr<cv::Mat> SceneRenderer::Render(const Scene& scene, const ViewCamera& ca
   glBindBuffer(GL_ARRAY_BUFFER, 0);
   glUseProgram(0);
 
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, r.ms_fbo);
-  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, r.resolve_fbo);
-  glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, r.resolve_fbo);
-  r.readback.create(height, width, CV_8UC4);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, r.readback.data);
-  glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  const GLenum error = glGetError();
+  StatusOr<cv::Mat> image = r.target.ReadBgr();
   r.gl->Release();
-  if (error != GL_NO_ERROR)
-    return Status(StatusCode::kInternal, "OpenGL error " + std::to_string(error) + " while drawing a scene");
-  cv::Mat flipped, bgr;
-  cv::flip(r.readback, flipped, 0);
-  cv::cvtColor(flipped, bgr, cv::COLOR_RGBA2BGR);
-  return bgr;
+  return image;
 }
 
 }  // namespace viewsphere

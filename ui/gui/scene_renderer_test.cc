@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "ui/gui/figures.h"
+#include "ui/gui/test_util.h"
 
 namespace viewsphere {
 namespace {
@@ -14,17 +15,12 @@ namespace {
 class SceneRendererTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    StatusOr<std::unique_ptr<GlContext>> context = CreateHeadlessGlContext();
-    ASSERT_TRUE(context.ok()) << context.status().ToString();
-    context_ = context->release();
-    StatusOr<std::unique_ptr<SceneRenderer>> renderer = SceneRenderer::Create(context_);
-    ASSERT_TRUE(renderer.ok()) << renderer.status().ToString();
-    renderer_ = renderer->release();
+    StatusOr<std::unique_ptr<HeadlessGui>> gui = MakeHeadlessGui();
+    ASSERT_TRUE(gui.ok()) << gui.status().ToString();
+    gui_ = gui->release();
+    renderer_ = gui_->renderer.get();
   }
-  static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
-  }
+  static void TearDownTestSuite() { delete gui_; }
   // BGR pixel at the projection of `x` as RGB in [0, 255].
   static Eigen::Vector3d PixelAt(const cv::Mat& image, const ViewCamera& view, const Eigen::Vector3d& x) {
     const std::optional<Eigen::Vector2d> uv = view.Project(x);
@@ -37,10 +33,10 @@ class SceneRendererTest : public ::testing::Test {
     return Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);
   }
   static Eigen::Vector3d Rgb255(const Eigen::Vector3f& color) { return 255.0 * color.cast<double>(); }
-  static GlContext* context_;
+  static HeadlessGui* gui_;
   static SceneRenderer* renderer_;
 };
-GlContext* SceneRendererTest::context_ = nullptr;
+HeadlessGui* SceneRendererTest::gui_ = nullptr;
 SceneRenderer* SceneRendererTest::renderer_ = nullptr;
 
 ViewCamera SideView() {
