@@ -5,7 +5,9 @@
 #include <filesystem>
 #include <memory>
 
+#include "capture/gl_context.h"
 #include "ui/cli/commands.h"
+#include "ui/gui/capture_app.h"
 #include "ui/session/operator_run.h"
 
 namespace viewsphere {
@@ -36,6 +38,8 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   auto dir = std::make_shared<std::string>();
   auto object = std::make_shared<std::string>("textured");
   auto ring = std::make_shared<bool>(false);
+  auto screenshots = std::make_shared<std::string>();
+  auto script = std::make_shared<std::string>();
   CLI::App* cmd = app->add_subcommand(
       "demo",
       "The whole guided capture without a camera: a synthetic object on a table is rendered where a simulated\n"
@@ -53,7 +57,12 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("--ring", *ring, "baseline: walk a 10° ring at one elevation and ignore the hints");
   cmd->add_flag("--json", session->json, "one JSON object per shot and a summary line on stdout");
   cmd->add_flag("--no-colmap{false}", session->loop.final_colmap_adjust, "skip COLMAP's bundle_adjuster at the end");
-  cmd->callback([context, options, session, dir, object, ring] {
+  cmd->add_option("--screenshots", *screenshots,
+                  "draw the capture screen offscreen (no display needed) into this folder: every moment of the walk,\n"
+                  "or what --script asks for; each PNG with a JSON of what it shows");
+  cmd->add_option("--script", *script,
+                  "GUI script (JSON {\"steps\": [...]}: wait for shots/registered/model/complete, key, click, screenshot)");
+  cmd->callback([context, options, session, dir, object, ring, screenshots, script] {
     if (*object != "textured" && *object != "weak-top") {
       context->exit_code = ReportError(Status(StatusCode::kInvalidArgument, "--object must be textured or weak-top"));
       return;
@@ -68,8 +77,43 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
                                                             "resume " + session_dir + "` or choose a new folder"));
       return;
     }
+    std::unique_ptr<CaptureGui> gui;
+    if (!script->empty() || !screenshots->empty()) {
+      CaptureGuiOptions gui_options;
+      gui_options.screenshot_dir = *screenshots;
+      if (!script->empty()) {
+        StatusOr<std::vector<GuiScriptStep>> steps = ReadGuiScript(*script);
+        if (!steps.ok()) {
+          context->exit_code = ReportError(steps.status());
+          return;
+        }
+        gui_options.script = std::move(*steps);
+      } else {
+        gui_options.every_moment = true;
+      }
+      StatusOr<std::unique_ptr<GlContext>> gl = CreateHeadlessGlContext();
+      StatusOr<std::unique_ptr<CaptureGui>> made =
+          gl.ok() ? CaptureGui::Create(std::move(*gl), gui_options) : StatusOr<std::unique_ptr<CaptureGui>>(gl.status());
+      if (!made.ok()) {
+        context->exit_code = ReportError(made.status());
+        return;
+      }
+      gui = std::move(*made);
+    }
     if (!session->json) std::printf("demo session: %s\n", session_dir.c_str());
-    context->exit_code = Report(RunSimulatedOperator(session_dir, *options, *session, false), session_dir, session->json);
+    OperatorObserver observer;
+    if (gui) observer = [&gui](const OperatorView& view, bool* stop) { return gui->Observe(view, stop); };
+    const StatusOr<OperatorRunResult> result = RunSimulatedOperator(session_dir, *options, *session, false, observer);
+    context->exit_code = Report(result, session_dir, session->json);
+    if (gui && result.ok()) {
+      if (Status done = gui->Done(); !done.ok()) {
+        context->exit_code = ReportError(done);
+        return;
+      }
+      if (!session->json)
+        std::printf("screens: %d drawn, %d screenshots in %s\n", gui->frames_drawn(), gui->screenshots_written(),
+                    screenshots->c_str());
+    }
   });
 }
 

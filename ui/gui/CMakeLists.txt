@@ -11,7 +11,8 @@ add_library(viewsphere_ui_gui STATIC
   figures.cc
   report.cc
   imgui_layer.cc
-  capture_screen.cc)
+  capture_screen.cc
+  capture_app.cc)
 target_link_libraries(viewsphere_ui_gui
   PUBLIC viewsphere_ui_session viewsphere_capture PkgConfig::IMGUI
   PRIVATE Open3D::Open3D ${CMAKE_DL_LIBS})
@@ -36,5 +37,13 @@ viewsphere_add_test(report_test
   SOURCES report_test.cc
   LIBS viewsphere_ui_gui viewsphere_fixtures_session
   TIMEOUT 300
+  LABELS gui
+  CLI)
+# `viewsphere demo --script --screenshots`: the capture screen over the demo's
+# walk, checked on the screenshots' pixels against the loop's data.
+viewsphere_add_test(capture_app_test
+  SOURCES capture_app_test.cc
+  LIBS viewsphere_ui_gui
+  TIMEOUT 900
   LABELS gui
   CLI)

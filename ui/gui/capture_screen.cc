@@ -106,10 +106,9 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
     const double elevation = seen_from ? std::clamp(seen_from->elevation_deg, -60.0, 75.0) : 30.0;
     SceneRenderOptions render;
     render.background = Eigen::Vector3f(0.08f, 0.08f, 0.09f);
-    StatusOr<cv::Mat> image = renderer_->Render(
-        IcosahedronScene(Icosahedron(), figure),
-        ViewCamera::Orbit(Eigen::Vector3d::Zero(), 1.5, Eigen::Matrix3d::Identity(), azimuth, elevation, ico_w, ico_h),
-        render);
+    layout_.icosahedron_view =
+        ViewCamera::Orbit(Eigen::Vector3d::Zero(), 1.5, Eigen::Matrix3d::Identity(), azimuth, elevation, ico_w, ico_h);
+    StatusOr<cv::Mat> image = renderer_->Render(IcosahedronScene(Icosahedron(), figure), layout_.icosahedron_view, render);
     VS_RETURN_IF_ERROR(image.status());
     icosahedron_image = *image;
   }
@@ -119,7 +118,7 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
   for (char key : input.keys) {
     out.actions.shoot |= key == ' ';
     out.actions.toggle_auto |= key == 'a';
-    out.actions.undo |= key == 'u';
+    out.actions.undo |= key == 'u' && data.can_remove_shots;
     out.actions.finish |= key == 'f';
   }
   ImGui::SetNextWindowPos(ImVec2(0, 0));
@@ -236,12 +235,22 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
   };
   out.actions.shoot |= button("Shoot  [space]", &layout_.shoot_button);
   out.actions.toggle_auto |= button(data.auto_shoot ? "Auto: on  [a]" : "Auto: off  [a]", &layout_.auto_button);
+  if (!data.can_remove_shots) ImGui::BeginDisabled();
   out.actions.undo |= button("Undo last shot  [u]", &layout_.undo_button);
+  if (!data.can_remove_shots) {
+    ImGui::EndDisabled();
+    if (ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled))
+      ImGui::SetTooltip("this loop cannot take a shot back out of the model");
+  }
   out.actions.finish |= button("Finish  [f]", &layout_.finish_button);
 
-  // The strip of shots, newest at the right end when they do not all fit.
-  const double tile_h = strip_h - 12, tile_w = tile_h * 4.0 / 3.0;
-  const int fit = std::max(1, static_cast<int>(left_w / (tile_w + 6)));
+  // The strip of shots: tiles shrink (down to 24 px wide) until every shot
+  // fits; beyond that the newest are shown.
+  const double full_tile_h = strip_h - 12;
+  const double fitting_w = data.shots.empty() ? 1e9 : (left_w - 6) / data.shots.size() - 6;
+  const double tile_w = std::clamp(fitting_w, 24.0, full_tile_h * 4.0 / 3.0);
+  const double tile_h = std::min(full_tile_h, tile_w * 0.75 + 0.5 * (full_tile_h - tile_w * 0.75));
+  const int fit = std::max(1, static_cast<int>((left_w - 6) / (tile_w + 6)));
   const size_t first = data.shots.size() > static_cast<size_t>(fit) ? data.shots.size() - fit : 0;
   layout_.tiles.assign(data.shots.size(), Eigen::AlignedBox2d());
   for (size_t i = first; i < data.shots.size(); ++i) {
@@ -263,7 +272,7 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
     if (ImGui::IsItemHovered())
       ImGui::SetTooltip("shot %d: %s%s%s", tile.id, ShotStatusName(tile.status), tile.reason.empty() ? "" : ": ",
                         tile.reason.c_str());
-    if (ImGui::IsItemClicked(ImGuiMouseButton_Right)) out.actions.remove_shot = tile.id;
+    if (data.can_remove_shots && ImGui::IsItemClicked(ImGuiMouseButton_Right)) out.actions.remove_shot = tile.id;
   }
   ImGui::End();
 

@@ -75,6 +75,9 @@ struct CaptureScreenData {
   std::vector<std::string> feedback;
   bool auto_shoot = false;
   bool complete = false;
+  // The loop can take a shot back out of the model (Undo, a tile's remove);
+  // drawn disabled otherwise.
+  bool can_remove_shots = false;
 };
 
 struct CaptureScreenActions {
@@ -93,6 +96,7 @@ struct CaptureScreenLayout {
   Eigen::AlignedBox2d icosahedron;    // the 3D widget
   Eigen::AlignedBox2d shoot_button, auto_button, undo_button, finish_button;
   std::vector<Eigen::AlignedBox2d> tiles;  // one per shot, as in data.shots
+  ViewCamera icosahedron_view;        // how the widget was drawn (its own pixels)
   HintArrow arrow;                    // what the arrow showed
   Eigen::Vector2d arrow_tail = Eigen::Vector2d::Zero(), arrow_head = Eigen::Vector2d::Zero();
 };

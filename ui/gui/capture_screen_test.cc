@@ -211,6 +211,24 @@ TEST_F(CaptureScreenTest, TheStripShowsEveryShotInItsStatusColour) {
     EXPECT_GT(CountColor(frame->image, tile, StatusColor(data.shots[i].status), 10), 0.5 * tile.volume())
         << "shot " << data.shots[i].id;
   }
+  // Thirty shots still all fit, smaller.
+  CaptureScreenData many = data;
+  for (int id = 6; id <= 30; ++id) {
+    ShotTile tile;
+    tile.id = id;
+    tile.status = id % 3 == 0 ? ShotStatus::kFailed : ShotStatus::kRegistered;
+    many.shots.push_back(tile);
+  }
+  StatusOr<CaptureScreen::Frame> crowded = screen.Draw(many, GuiInput(), 1280, 720);
+  ASSERT_TRUE(crowded.ok());
+  ASSERT_EQ(screen.layout().tiles.size(), 30u);
+  for (size_t i = 0; i < many.shots.size(); ++i) {
+    const Eigen::AlignedBox2d& tile = screen.layout().tiles[i];
+    ASSERT_FALSE(tile.isEmpty()) << i;
+    EXPECT_LE(tile.max().x(), screen.layout().preview.max().x() + 64);
+    EXPECT_GT(CountColor(crowded->image, tile, StatusColor(many.shots[i].status), 10), 0.5 * tile.volume())
+        << "shot " << many.shots[i].id;
+  }
 }
 
 TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
@@ -231,7 +249,8 @@ TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
 
 TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
   CaptureScreen screen = Screen();
-  const CaptureScreenData data = Data(30.0, true);
+  CaptureScreenData data = Data(30.0, true);
+  data.can_remove_shots = true;
   ASSERT_TRUE(screen.Draw(data, GuiInput(), 1280, 720).ok());
   const Eigen::Vector2d shoot = screen.layout().shoot_button.center();
   GuiInput press;
@@ -265,6 +284,15 @@ TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
   EXPECT_TRUE(typed->actions.toggle_auto);
   EXPECT_TRUE(typed->actions.finish);
   EXPECT_FALSE(typed->actions.undo);
+  // A loop that cannot take shots back: Undo and remove do nothing.
+  data.can_remove_shots = false;
+  keys.keys = "u";
+  StatusOr<CaptureScreen::Frame> refused = screen.Draw(data, keys, 1280, 720);
+  ASSERT_TRUE(refused.ok());
+  EXPECT_FALSE(refused->actions.undo);
+  StatusOr<CaptureScreen::Frame> right_again = screen.Draw(data, right, 1280, 720);
+  ASSERT_TRUE(right_again.ok());
+  EXPECT_EQ(right_again->actions.remove_shot, -1);
 }
 
 }  // namespace

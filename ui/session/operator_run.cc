@@ -110,7 +110,8 @@ Status OperatorRunOptions::Check() const {
 }
 
 StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir, const OperatorRunOptions& options,
-                                                 const SessionLoopOptions& session_options, bool resume) {
+                                                 const SessionLoopOptions& session_options, bool resume,
+                                                 const OperatorObserver& observer) {
   VS_RETURN_IF_ERROR(options.Check());
   const SyntheticWorld world(options.scene);
   StatusOr<std::unique_ptr<Renderer>> renderer = Renderer::Create();
@@ -189,9 +190,33 @@ StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir,
   LiveLocalizer localizer;
   if (loop.sfm().HasModel()) VS_RETURN_IF_ERROR(localizer.Update(loop.sfm()));
   Status status = Status::Ok();
+  // What the person saw last (for the observer): the start view, then each shot.
+  cv::Mat last_view;
+  Rigid3d last_pose = LookAt(start, center, Eigen::Vector3d::UnitZ());
+  bool stop = false;
+  auto observe = [&](OperatorView::Moment moment, const ShotRecord* shot) -> Status {
+    if (!observer) return Status::Ok();
+    if (last_view.empty()) {
+      StatusOr<RenderResult> view = (*renderer)->Render(world, intrinsics, last_pose, options.render);
+      VS_RETURN_IF_ERROR(view.status());
+      last_view = view->image;
+    }
+    OperatorView view;
+    view.moment = moment;
+    view.image = &last_view;
+    if (localizer.HasIndex()) {
+      StatusOr<LivePose> live = localizer.Localize(last_view);
+      if (live.ok()) view.live = *live;
+    }
+    view.loop = &loop;
+    view.store = store.get();
+    view.shot = shot;
+    return observer(view, &stop);
+  };
   while (static_cast<int>(store->shots().size()) < options.max_shots) {
     if (options.guided && (loop.Complete() || loop.Finished())) break;
     if (!options.guided && loop.Complete()) break;
+    if (status = observe(OperatorView::Moment::kBeforeMove, nullptr); !status.ok() || stop) break;
     const int shot_index = static_cast<int>(store->shots().size());
     const Hint hint = loop.hint();
     Eigen::Vector3d target = start, look_at = center;
@@ -260,7 +285,15 @@ StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir,
       if (status = localizer.Update(loop.sfm()); !status.ok()) break;
     }
     if (loop.Complete() && result.shots_to_complete == 0) result.shots_to_complete = static_cast<int>(store->shots().size());
+    last_view = input.image;
+    last_pose = shot.cam_from_world;
+    const ShotRecord* recorded = nullptr;
+    for (const ShotRecord& record : store->shots())
+      if (record.id == saved.id) recorded = &record;
+    if (status = observe(OperatorView::Moment::kAfterShot, recorded); !status.ok() || stop) break;
   }
+  // The end, as the person sees it (complete or not).
+  if (status.ok() && !stop) status = observe(OperatorView::Moment::kBeforeMove, nullptr);
   result.failed = session.failed_by_triage();
   result.rejected = session.rejected_by_finding();
   result.latencies_ms = session.latencies_ms();

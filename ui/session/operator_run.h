@@ -6,12 +6,14 @@
 
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 
 #include "capture/status.h"
 #include "fixtures/renderer.h"
 #include "fixtures/simulated_operator.h"
 #include "fixtures/synthetic_world.h"
+#include "recon/sfm/live_localizer.h"
 #include "ui/session/session_loop.h"
 
 namespace viewsphere {
@@ -56,9 +58,29 @@ struct OperatorRunResult {
   std::vector<double> live_pose_ms;     // per preview localization
 };
 
+// What the person sees and what the loop says at a moment of the walk, for a
+// front end watching it (the window). Valid during the call only.
+struct OperatorView {
+  enum class Moment {
+    kBeforeMove,  // standing where the last shot was taken (or the start), the next hint known
+    kAfterShot,   // the shot went through the loop; its status is in the store
+  };
+  Moment moment = Moment::kBeforeMove;
+  const cv::Mat* image = nullptr;   // the camera's view there (BGR)
+  std::optional<LivePose> live;     // that view's live pose, once a model exists
+  const CaptureLoop* loop = nullptr;
+  const SessionStore* store = nullptr;
+  const ShotRecord* shot = nullptr;  // kAfterShot: the shot, as the store now has it
+};
+// Called on the run's thread; set `*stop` to end the walk early (the session
+// is then finished and saved as at the end of the budget). A non-OK Status ends
+// the run with it.
+using OperatorObserver = std::function<Status(const OperatorView& view, bool* stop)>;
+
 // Runs (or, with `resume`, continues) a simulated capture into `session_dir`.
-// `session` options control the loop and its output.
+// `session` options control the loop and its output; `observer` watches it.
 StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir, const OperatorRunOptions& options,
-                                                 const SessionLoopOptions& session, bool resume);
+                                                 const SessionLoopOptions& session, bool resume,
+                                                 const OperatorObserver& observer = {});
 
 }  // namespace viewsphere

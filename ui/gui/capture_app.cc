@@ -1,0 +1,260 @@
+#include "ui/gui/capture_app.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "capture/durable_file.h"
+#include "ui/session/session_loop.h"
+
+namespace viewsphere {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json BoxJson(const Eigen::AlignedBox2d& box) {
+  if (box.isEmpty()) return nullptr;
+  return {box.min().x(), box.min().y(), box.max().x(), box.max().y()};
+}
+nlohmann::json VecJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+const char* MomentName(OperatorView::Moment moment) {
+  return moment == OperatorView::Moment::kBeforeMove ? "before_move" : "after_shot";
+}
+
+}  // namespace
+
+StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Status(StatusCode::kNotFound, path + ": cannot read the GUI script");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const std::exception& e) {
+    return Status(StatusCode::kCorrupt, path + ": not JSON (" + e.what() + ")");
+  }
+  if (!j.is_object() || !j.contains("steps") || !j["steps"].is_array())
+    return Status(StatusCode::kCorrupt, path + ": expected {\"steps\": [...]}");
+  std::vector<GuiScriptStep> steps;
+  for (size_t i = 0; i < j["steps"].size(); ++i) {
+    const nlohmann::json& s = j["steps"][i];
+    const std::string where = path + ": step " + std::to_string(i + 1);
+    if (!s.is_object() || s.size() == 0) return Status(StatusCode::kCorrupt, where + " must be an object");
+    GuiScriptStep step;
+    try {
+      if (s.contains("wait")) {
+        step.kind = GuiScriptStep::Kind::kWait;
+        step.condition = s["wait"].get<std::string>();
+        if (step.condition != "shots" && step.condition != "registered" && step.condition != "model" &&
+            step.condition != "complete" && step.condition != "any")
+          return Status(StatusCode::kCorrupt,
+                        where + ": wait must be shots, registered, model, complete or any, not '" + step.condition + "'");
+        step.at_least = s.value("at_least", 0);
+        step.moment = s.value("moment", std::string());
+        if (!step.moment.empty() && step.moment != "before_move" && step.moment != "after_shot")
+          return Status(StatusCode::kCorrupt, where + ": moment must be before_move or after_shot");
+      } else if (s.contains("key")) {
+        step.kind = GuiScriptStep::Kind::kKey;
+        step.keys = s["key"].get<std::string>();
+      } else if (s.contains("click")) {
+        step.kind = GuiScriptStep::Kind::kClick;
+        if (!s["click"].is_array() || s["click"].size() != 2)
+          return Status(StatusCode::kCorrupt, where + ": click needs [x, y] in pixels");
+        step.x = s["click"][0].get<double>();
+        step.y = s["click"][1].get<double>();
+      } else if (s.contains("screenshot")) {
+        step.kind = GuiScriptStep::Kind::kScreenshot;
+        step.file = s["screenshot"].get<std::string>();
+        const fs::path file(step.file);
+        if (step.file.empty() || file.is_absolute() || file.has_parent_path() ||
+            (file.extension() != ".png" && file.extension() != ".jpg"))
+          return Status(StatusCode::kCorrupt, where + ": screenshot needs a plain file name ending in .png or .jpg");
+      } else {
+        return Status(StatusCode::kCorrupt, where + ": expected one of wait, key, click, screenshot");
+      }
+    } catch (const std::exception& e) {
+      return Status(StatusCode::kCorrupt, where + ": " + e.what());
+    }
+    steps.push_back(step);
+  }
+  return steps;
+}
+
+Status CaptureGuiOptions::Check() const {
+  if (width < 640 || height < 480 || width > 8192 || height > 8192)
+    return Status(StatusCode::kInvalidArgument, "the capture screen needs at least 640x480 pixels");
+  if (every_moment && !script.empty())
+    return Status(StatusCode::kInvalidArgument, "screenshots of every moment, or a script: not both");
+  for (const GuiScriptStep& step : script)
+    if (step.kind == GuiScriptStep::Kind::kScreenshot && screenshot_dir.empty())
+      return Status(StatusCode::kInvalidArgument, "the GUI script takes screenshots: give --screenshots DIR");
+  if (every_moment && screenshot_dir.empty())
+    return Status(StatusCode::kInvalidArgument, "screenshots of every moment need a folder");
+  return Status::Ok();
+}
+
+StatusOr<std::unique_ptr<CaptureGui>> CaptureGui::Create(std::unique_ptr<GlContext> context,
+                                                         const CaptureGuiOptions& options) {
+  VS_RETURN_IF_ERROR(options.Check());
+  std::unique_ptr<CaptureGui> gui(new CaptureGui(options));
+  StatusOr<std::unique_ptr<GuiContext>> drawing = MakeGuiContext(std::move(context));
+  VS_RETURN_IF_ERROR(drawing.status());
+  gui->drawing_ = std::move(*drawing);
+  gui->screen_ = std::make_unique<CaptureScreen>(gui->drawing_->layer.get(), gui->drawing_->renderer.get());
+  if (!options.screenshot_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.screenshot_dir, ec);
+    if (ec) return Status(StatusCode::kIoError, options.screenshot_dir + ": " + ec.message());
+  }
+  return gui;
+}
+
+CaptureGui::~CaptureGui() = default;
+
+CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
+  CaptureScreenData data;
+  if (view.image) data.preview = *view.image;
+  data.live = view.live;
+  const GuidanceReport& report = view.loop->report();
+  data.has_frame = report.has_frame;
+  data.frame = report.frame;
+  data.hint = report.hint;
+  data.faces = report.faces;
+  data.complete = view.loop->Complete();
+  for (const ShotRecord& shot : view.store->shots()) {
+    ShotTile tile;
+    tile.id = shot.id;
+    tile.status = shot.status;
+    tile.reason = shot.reason;
+    auto cached = thumbnails_.find(shot.id);
+    if (cached == thumbnails_.end()) {
+      cv::Mat image = cv::imread((fs::path(view.store->dir()) / shot.file).string(), cv::IMREAD_COLOR);
+      cv::Mat small;
+      if (!image.empty()) cv::resize(image, small, cv::Size(160, 160 * image.rows / std::max(1, image.cols)), 0, 0, cv::INTER_AREA);
+      cached = thumbnails_.emplace(shot.id, small).first;
+    }
+    tile.thumbnail = cached->second;
+    data.shots.push_back(tile);
+  }
+  if (!view.store->shots().empty()) {
+    const ShotRecord& last = view.store->shots().back();
+    data.last_status = last.status;
+    data.last_message = "shot " + std::to_string(last.id) + " " + ShotStatusName(last.status) +
+                        (last.reason.empty() ? "" : ": " + last.reason);
+  }
+  return data;
+}
+
+bool CaptureGui::Holds(const GuiScriptStep& step, const OperatorView& view) const {
+  if (!step.moment.empty() && step.moment != MomentName(view.moment)) return false;
+  if (step.condition == "shots") return static_cast<int>(view.store->shots().size()) >= step.at_least;
+  if (step.condition == "registered") return view.loop->NumRegistered() >= step.at_least;
+  if (step.condition == "model") return view.loop->report().has_frame;
+  if (step.condition == "complete") return view.loop->Complete();
+  return true;
+}
+
+Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
+  const CaptureScreenData data = DataOf(view);
+  if (options_.every_moment) {
+    StatusOr<CaptureScreen::Frame> frame = screen_->Draw(data, GuiInput(), options_.width, options_.height);
+    VS_RETURN_IF_ERROR(frame.status());
+    ++frames_drawn_;
+    char name[64];
+    std::snprintf(name, sizeof(name), "%04zu_%s.png", view.store->shots().size(), MomentName(view.moment));
+    return WriteScreenshot(name, *frame, data, view);
+  }
+  while (next_step_ < options_.script.size()) {
+    const GuiScriptStep& step = options_.script[next_step_];
+    if (step.kind == GuiScriptStep::Kind::kWait) {
+      if (!Holds(step, view)) break;
+      ++next_step_;
+      continue;
+    }
+    GuiInput input;
+    if (step.kind == GuiScriptStep::Kind::kKey) input.keys = step.keys;
+    if (step.kind == GuiScriptStep::Kind::kClick) {
+      input.mouse_x = static_cast<float>(step.x);
+      input.mouse_y = static_cast<float>(step.y);
+      input.mouse_down[0] = true;
+      StatusOr<CaptureScreen::Frame> pressed = screen_->Draw(data, input, options_.width, options_.height);
+      VS_RETURN_IF_ERROR(pressed.status());
+      ++frames_drawn_;
+      input.mouse_down[0] = false;
+    }
+    StatusOr<CaptureScreen::Frame> frame = screen_->Draw(data, input, options_.width, options_.height);
+    VS_RETURN_IF_ERROR(frame.status());
+    ++frames_drawn_;
+    if (step.kind == GuiScriptStep::Kind::kScreenshot) VS_RETURN_IF_ERROR(WriteScreenshot(step.file, *frame, data, view));
+    // The simulated person shoots by themselves; Finish ends their walk.
+    if (frame->actions.finish) *stop = true;
+    ++next_step_;
+  }
+  return Status::Ok();
+}
+
+Status CaptureGui::Done() const {
+  if (next_step_ >= options_.script.size()) return Status::Ok();
+  const GuiScriptStep& step = options_.script[next_step_];
+  std::string what = step.kind == GuiScriptStep::Kind::kWait ? "wait " + step.condition : "the step after it";
+  if (step.kind == GuiScriptStep::Kind::kWait && step.at_least > 0) what += " >= " + std::to_string(step.at_least);
+  return Status(StatusCode::kFailedPrecondition, "GUI script step " + std::to_string(next_step_ + 1) + " (" + what +
+                                                     ") never happened before the walk ended");
+}
+
+Status CaptureGui::WriteScreenshot(const std::string& file, const CaptureScreen::Frame& frame,
+                                   const CaptureScreenData& data, const OperatorView& view) {
+  const fs::path png = fs::path(options_.screenshot_dir) / file;
+  std::vector<uchar> bytes;
+  const std::string ext = png.extension().string();
+  if (!cv::imencode(ext, frame.image, bytes, ext == ".jpg" ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, 85} : std::vector<int>{}))
+    return Status(StatusCode::kInternal, png.string() + ": the screenshot could not be encoded");
+  VS_RETURN_IF_ERROR(
+      WriteFileDurably(png.string(), std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size())));
+  const CaptureScreenLayout& layout = screen_->layout();
+  nlohmann::json j;
+  j["moment"] = MomentName(view.moment);
+  j["width"] = frame.image.cols;
+  j["height"] = frame.image.rows;
+  j["hint"] = HintJson(data.hint);
+  j["hint"]["azimuth_step_deg"] = data.hint.azimuth_step_deg;
+  j["complete"] = data.complete;
+  j["live"] = data.live ? nlohmann::json{{"localized", data.live->localized},
+                                         {"would_register", data.live->would_register},
+                                         {"message", data.live->message}}
+                        : nlohmann::json(nullptr);
+  j["arrow"] = {{"valid", layout.arrow.valid},
+                {"at_target", layout.arrow.at_target},
+                {"direction", {layout.arrow.direction.x(), layout.arrow.direction.y()}},
+                {"length_fraction", layout.arrow.length_fraction},
+                {"tail", {layout.arrow_tail.x(), layout.arrow_tail.y()}},
+                {"head", {layout.arrow_head.x(), layout.arrow_head.y()}},
+                {"words", layout.arrow.words}};
+  j["preview"] = BoxJson(layout.preview);
+  j["banner"] = BoxJson(layout.banner);
+  j["icosahedron"] = {{"box", BoxJson(layout.icosahedron)},
+                      {"eye", VecJson(layout.icosahedron_view.eye)},
+                      {"target", VecJson(layout.icosahedron_view.target)},
+                      {"up", VecJson(layout.icosahedron_view.up)},
+                      {"vertical_fov_deg", layout.icosahedron_view.vertical_fov_deg},
+                      {"width", layout.icosahedron_view.width},
+                      {"height", layout.icosahedron_view.height}};
+  j["faces"] = nlohmann::json::array();
+  for (const FaceCertainty& face : data.faces)
+    j["faces"].push_back({{"face", face.face}, {"certainty", face.certainty}, {"reachable", face.reachable}});
+  j["shots"] = nlohmann::json::array();
+  for (size_t i = 0; i < data.shots.size(); ++i)
+    j["shots"].push_back({{"id", data.shots[i].id},
+                          {"status", ShotStatusName(data.shots[i].status)},
+                          {"reason", data.shots[i].reason},
+                          {"tile", BoxJson(layout.tiles[i])}});
+  const fs::path json_path = fs::path(png).replace_extension(".json");
+  VS_RETURN_IF_ERROR(WriteFileDurably(json_path.string(), std::string_view(j.dump(2) + "\n")));
+  ++screenshots_written_;
+  return Status::Ok();
+}
+
+}  // namespace viewsphere

@@ -1,0 +1,83 @@
+// The capture screen watching a walk (`viewsphere demo --gui`): builds the
+// screen's data from what the loop and the session store say at each moment,
+// draws it (headless, or in a window when one is given), and runs a script
+// of waits, keys, clicks and screenshots, for tests and for the README's
+// pictures. Each screenshot is written with a JSON of what it shows (hint,
+// arrow, faces, shots and where each was drawn), so a test can check the
+// pixels against the data the loop reported.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "capture/status.h"
+#include "ui/gui/capture_screen.h"
+#include "ui/gui/gui_context.h"
+#include "ui/session/operator_run.h"
+
+namespace viewsphere {
+
+// One step of a script (JSON: {"steps": [ ... ]}):
+//   {"wait": "shots"|"registered"|"model"|"complete"|"any", "at_least": N, "moment": "before_move"|"after_shot"}
+//       blocks until the walk reaches that state (at_least for shots/registered; moment optional);
+//   {"key": " "}           types the characters in the next frame (space shoot, a auto, f finish);
+//   {"click": [x, y]}      presses and releases the left button there (pixels of the screen);
+//   {"screenshot": "name.png"}  writes the next frame to SCREENSHOTS/name.png (or .jpg) and name.json.
+struct GuiScriptStep {
+  enum class Kind { kWait, kKey, kClick, kScreenshot };
+  Kind kind = Kind::kWait;
+  std::string condition = "any";
+  int at_least = 0;
+  std::string moment;  // empty: any moment
+  std::string keys;
+  double x = 0.0, y = 0.0;
+  std::string file;
+};
+
+// kNotFound / kCorrupt naming the file and the step at fault.
+StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path);
+
+struct CaptureGuiOptions {
+  int width = 1280;
+  int height = 720;
+  std::vector<GuiScriptStep> script;
+  // Without a script: a screenshot of every moment, NNNN_before_move.png and
+  // NNNN_after_shot.png (NNNN = shots so far).
+  bool every_moment = false;
+  std::string screenshot_dir;  // needed for screenshots
+  Status Check() const;
+};
+
+class CaptureGui {
+ public:
+  // Draws in `context` (the headless one, or the window's); takes ownership.
+  static StatusOr<std::unique_ptr<CaptureGui>> Create(std::unique_ptr<GlContext> context,
+                                                      const CaptureGuiOptions& options);
+  ~CaptureGui();
+
+  // OperatorObserver: one moment of the walk; runs every script step that is
+  // due, draws the screen, and sets `*stop` when the person pressed Finish.
+  Status Observe(const OperatorView& view, bool* stop);
+  // After the run: kFailedPrecondition naming the first step that never ran.
+  Status Done() const;
+  int frames_drawn() const { return frames_drawn_; }
+  int screenshots_written() const { return screenshots_written_; }
+
+ private:
+  explicit CaptureGui(CaptureGuiOptions options) : options_(std::move(options)) {}
+  CaptureScreenData DataOf(const OperatorView& view);
+  bool Holds(const GuiScriptStep& step, const OperatorView& view) const;
+  Status WriteScreenshot(const std::string& file, const CaptureScreen::Frame& frame, const CaptureScreenData& data,
+                         const OperatorView& view);
+
+  CaptureGuiOptions options_;
+  std::unique_ptr<GuiContext> drawing_;
+  std::unique_ptr<CaptureScreen> screen_;  // declared after drawing_: destroyed first
+  size_t next_step_ = 0;
+  int frames_drawn_ = 0;
+  int screenshots_written_ = 0;
+  std::map<int, cv::Mat> thumbnails_;  // by shot id
+};
+
+}  // namespace viewsphere

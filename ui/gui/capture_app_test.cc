@@ -1,0 +1,227 @@
+// `viewsphere demo --script --screenshots`: the capture screen watching the
+// demo's walk, checked on the screenshots' pixels against what the loop
+// reported at that moment (the JSON beside each picture): the arrow points to
+// the side the hint says, the faces have their certainties' colours, every
+// shot's tile has its status colour, the complete signal appears; and bad
+// scripts are refused.
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "capture/session_store.h"
+#include "guidance/icosahedron.h"
+#include "tests/e2e_util.h"
+#include "ui/gui/capture_screen.h"
+#include "ui/gui/figures.h"
+
+namespace viewsphere {
+namespace {
+namespace fs = std::filesystem;
+
+using viewsphere_test::Describe;
+using viewsphere_test::ReadText;
+using viewsphere_test::RunResult;
+using viewsphere_test::WithTimeout;
+
+constexpr double kPi = 3.14159265358979323846;
+
+Eigen::AlignedBox2d BoxOf(const nlohmann::json& j) {
+  return Eigen::AlignedBox2d(Eigen::Vector2d(j[0].get<double>(), j[1].get<double>()),
+                             Eigen::Vector2d(j[2].get<double>(), j[3].get<double>()));
+}
+
+Eigen::Vector3d Rgb(const cv::Mat& image, int col, int row) {
+  const cv::Vec3b p = image.at<cv::Vec3b>(row, col);
+  return Eigen::Vector3d(p[2], p[1], p[0]);
+}
+
+bool Near(const Eigen::Vector3d& pixel, const Eigen::Vector3i& rgb, double tolerance) {
+  return (pixel - rgb.cast<double>()).cwiseAbs().maxCoeff() <= tolerance;
+}
+
+class CaptureAppTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string((fs::temp_directory_path() / ("vs_capture_app_" + std::to_string(::getpid()))).string());
+    fs::remove_all(*root_);
+    fs::create_directories(*root_);
+    viewsphere_test::WriteBytes(*root_ + "/script.json", R"({"steps": [
+      {"wait": "model", "moment": "before_move"},
+      {"screenshot": "first_hint.png"},
+      {"wait": "shots", "at_least": 8, "moment": "before_move"},
+      {"screenshot": "eight.png"},
+      {"wait": "complete"},
+      {"screenshot": "complete.png"}
+    ]})");
+    run_ = new RunResult(viewsphere_test::RunViewsphere(
+        {"demo", "--session", *root_ + "/session", "--script", *root_ + "/script.json", "--screenshots",
+         *root_ + "/shots"},
+        WithTimeout(600)));
+    ASSERT_EQ(run_->exit_code, 0) << Describe(*run_);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete root_;
+    delete run_;
+  }
+  static nlohmann::json Json(const std::string& name) {
+    return nlohmann::json::parse(ReadText(*root_ + "/shots/" + name + ".json"));
+  }
+  static cv::Mat Png(const std::string& name) { return cv::imread(*root_ + "/shots/" + name + ".png"); }
+  static std::string* root_;
+  static RunResult* run_;
+};
+std::string* CaptureAppTest::root_ = nullptr;
+RunResult* CaptureAppTest::run_ = nullptr;
+
+TEST_F(CaptureAppTest, TheScriptRanToItsEnd) {
+  EXPECT_NE(run_->out.find("screens: 3 drawn, 3 screenshots in " + *root_ + "/shots"), std::string::npos)
+      << Describe(*run_);
+  for (const char* name : {"first_hint", "eight", "complete"}) {
+    const cv::Mat image = Png(name);
+    ASSERT_FALSE(image.empty()) << name;
+    EXPECT_EQ(image.cols, 1280);
+    EXPECT_EQ(image.rows, 720);
+  }
+}
+
+TEST_F(CaptureAppTest, TheArrowPointsToTheSideTheHintSays) {
+  for (const char* name : {"first_hint", "eight"}) {
+    const nlohmann::json j = Json(name);
+    ASSERT_TRUE(j["arrow"]["valid"].get<bool>()) << name;
+    ASSERT_FALSE(j["arrow"]["at_target"].get<bool>()) << name;
+    const double step = j["hint"]["azimuth_step_deg"].get<double>();
+    ASSERT_GT(std::abs(step), 5.0) << name;
+    // Arrow-coloured pixels in the image's middle band (the words above are that colour too).
+    const cv::Mat image = Png(name);
+    const Eigen::AlignedBox2d preview = BoxOf(j["preview"]);
+    const Eigen::Vector2d middle = preview.center();
+    double sum_x = 0.0;
+    int n = 0;
+    for (int row = static_cast<int>(middle.y() - 120); row < middle.y() + 120; ++row)
+      for (int col = static_cast<int>(preview.min().x()); col < preview.max().x(); ++col)
+        if (Near(Rgb(image, col, row), ArrowColor(), 12)) {
+          sum_x += col + 0.5;
+          ++n;
+        }
+    ASSERT_GT(n, 500) << name;
+    const double offset = sum_x / n - middle.x();
+    // The demo's camera is upright: "right around the object" (a positive step) is right in the image.
+    if (step > 0) EXPECT_GT(offset, 25.0) << name << " step " << step;
+    else EXPECT_LT(offset, -25.0) << name << " step " << step;
+  }
+}
+
+TEST_F(CaptureAppTest, TheIcosahedronHasTheLoopsCertainties) {
+  const nlohmann::json j = Json("eight");
+  const nlohmann::json& ico = j["icosahedron"];
+  ViewCamera view;
+  view.eye = Eigen::Vector3d(ico["eye"][0], ico["eye"][1], ico["eye"][2]);
+  view.target = Eigen::Vector3d(ico["target"][0], ico["target"][1], ico["target"][2]);
+  view.up = Eigen::Vector3d(ico["up"][0], ico["up"][1], ico["up"][2]);
+  view.vertical_fov_deg = ico["vertical_fov_deg"];
+  view.width = ico["width"];
+  view.height = ico["height"];
+  const Eigen::Vector2d origin = BoxOf(ico["box"]).min();
+  const double az = j["hint"]["azimuth_deg"].get<double>() * kPi / 180.0;
+  const double el = j["hint"]["elevation_deg"].get<double>() * kPi / 180.0;
+  const Eigen::Vector3d target(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+  const cv::Mat image = Png("eight");
+  const Icosahedron icosahedron;
+  int checked = 0;
+  ASSERT_EQ(j["faces"].size(), 20u);
+  for (const nlohmann::json& face_json : j["faces"]) {
+    const int f = face_json["face"];
+    const IcosahedronFace& face = icosahedron.face(f);
+    const Eigen::Vector3d centroid = (icosahedron.vertices()[face.vertices[0]] +
+                                      icosahedron.vertices()[face.vertices[1]] +
+                                      icosahedron.vertices()[face.vertices[2]]) / 3.0;
+    const Eigen::Vector3d toward_eye = (view.eye - centroid).normalized();
+    if (face.normal.dot(toward_eye) < 0.4) continue;           // turned away
+    if (face.normal.dot(view.eye.normalized()) > 0.93) continue;  // behind the camera marker
+    if (face.normal.dot(target) > 0.93) continue;                 // behind the target marker
+    const Eigen::Vector2d uv = origin + *view.Project(centroid);
+    const Eigen::Vector3f expected = face_json["reachable"].get<bool>()
+                                         ? CertaintyColor(face_json["certainty"].get<double>())
+                                         : UnreachableColor();
+    EXPECT_LT((Rgb(image, static_cast<int>(uv.x()), static_cast<int>(uv.y())) - 255.0 * expected.cast<double>())
+                  .cwiseAbs().maxCoeff(), 6.0)
+        << "face " << f << " certainty " << face_json["certainty"];
+    ++checked;
+  }
+  EXPECT_GE(checked, 3);
+}
+
+TEST_F(CaptureAppTest, EveryShotHasATileInItsStatusColour) {
+  for (const char* name : {"eight", "complete"}) {
+    const nlohmann::json j = Json(name);
+    const cv::Mat image = Png(name);
+    ASSERT_GE(j["shots"].size(), 8u) << name;
+    std::set<std::string> statuses;
+    for (const nlohmann::json& shot : j["shots"]) {
+      ASSERT_FALSE(shot["tile"].is_null()) << name << " shot " << shot["id"];
+      const Eigen::AlignedBox2d tile = BoxOf(shot["tile"]);
+      const ShotStatus status = *ParseShotStatus(shot["status"].get<std::string>());
+      statuses.insert(shot["status"].get<std::string>());
+      // The border (the thumbnail fills the inside): two pixels in from each edge.
+      int border = 0, in_colour = 0;
+      for (int col = static_cast<int>(tile.min().x()) + 1; col < tile.max().x() - 1; ++col)
+        for (int row : {static_cast<int>(tile.min().y()) + 1, static_cast<int>(tile.max().y()) - 2}) {
+          ++border;
+          in_colour += Near(Rgb(image, col, row), StatusColor(status), 10);
+        }
+      EXPECT_GT(in_colour, 0.8 * border) << name << " shot " << shot["id"] << " " << shot["status"];
+    }
+    EXPECT_TRUE(statuses.count("registered")) << name;
+  }
+  // The session's shots end as the last screenshot showed them, but for what the final retry changed.
+  const SessionSnapshot session = VerifySession(*root_ + "/session");
+  const nlohmann::json j = Json("complete");
+  ASSERT_EQ(session.shots.size(), j["shots"].size());
+}
+
+TEST_F(CaptureAppTest, TheCompleteSignalAppears) {
+  const nlohmann::json j = Json("complete");
+  EXPECT_TRUE(j["complete"].get<bool>());
+  const cv::Mat image = Png("complete");
+  const Eigen::AlignedBox2d banner = BoxOf(j["banner"]);
+  int green = 0, all = 0;
+  for (int row = static_cast<int>(banner.min().y()); row < banner.max().y(); ++row)
+    for (int col = static_cast<int>(banner.min().x()); col < banner.max().x(); ++col) {
+      ++all;
+      green += Near(Rgb(image, col, row), WouldRegisterColor(), 25);
+    }
+  EXPECT_GT(green, 0.5 * all);
+  // Earlier screens were not complete.
+  EXPECT_FALSE(Json("first_hint")["complete"].get<bool>());
+}
+
+TEST_F(CaptureAppTest, BadScriptsAreRefusedNamingTheFileAndStep) {
+  const std::string bad = *root_ + "/bad.json";
+  viewsphere_test::WriteBytes(bad, R"({"steps": [{"wait": "model"}, {"wait": "sunrise"}]})");
+  RunResult r = viewsphere_test::RunViewsphere(
+      {"demo", "--session", *root_ + "/bad_session", "--script", bad, "--screenshots", *root_ + "/bad_shots"},
+      WithTimeout(60));
+  EXPECT_EQ(r.exit_code, 4) << Describe(r);
+  EXPECT_NE(r.err.find(bad + ": step 2: wait must be"), std::string::npos) << Describe(r);
+  EXPECT_FALSE(fs::exists(*root_ + "/bad_session"));
+  // Screenshots without a folder.
+  viewsphere_test::WriteBytes(bad, R"({"steps": [{"screenshot": "x.png"}]})");
+  r = viewsphere_test::RunViewsphere({"demo", "--session", *root_ + "/bad_session", "--script", bad},
+                                     WithTimeout(60));
+  EXPECT_EQ(r.exit_code, 2) << Describe(r);
+  EXPECT_NE(r.err.find("--screenshots"), std::string::npos) << Describe(r);
+  // A wait that never comes fails the run, after the session is saved.
+  viewsphere_test::WriteBytes(bad, R"({"steps": [{"wait": "shots", "at_least": 500}]})");
+  r = viewsphere_test::RunViewsphere(
+      {"demo", "--session", *root_ + "/short", "--max-shots", "4", "--no-colmap", "--script", bad}, WithTimeout(300));
+  EXPECT_NE(r.exit_code, 0) << Describe(r);
+  EXPECT_NE(r.err.find("GUI script step 1 (wait shots >= 500) never happened"), std::string::npos) << Describe(r);
+  EXPECT_EQ(VerifySession(*root_ + "/short").shots.size(), 4u);
+}
+
+}  // namespace
+}  // namespace viewsphere
