@@ -69,6 +69,7 @@ pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
 pkg_check_modules(OPENGL REQUIRED IMPORTED_TARGET opengl)
 # Dear ImGui 1.86 (libimgui-dev; its static library holds the GLFW and OpenGL 3 backends).
 pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+pkg_check_modules(GLFW REQUIRED IMPORTED_TARGET glfw3)
 
 if(VIEWSPHERE_BUILD_TESTS)
   enable_testing()

@@ -40,6 +40,7 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   auto ring = std::make_shared<bool>(false);
   auto screenshots = std::make_shared<std::string>();
   auto script = std::make_shared<std::string>();
+  auto window = std::make_shared<bool>(false);
   CLI::App* cmd = app->add_subcommand(
       "demo",
       "The whole guided capture without a camera: a synthetic object on a table is rendered where a simulated\n"
@@ -60,9 +61,12 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("--screenshots", *screenshots,
                   "draw the capture screen offscreen (no display needed) into this folder: every moment of the walk,\n"
                   "or what --script asks for; each PNG with a JSON of what it shows");
+  cmd->add_flag("--gui", *window,
+                "show the capture screen in a window while the person walks (needs a display; f or closing it\n"
+                "finishes the walk)");
   cmd->add_option("--script", *script,
                   "GUI script (JSON {\"steps\": [...]}: wait for shots/registered/model/complete, key, click, screenshot)");
-  cmd->callback([context, options, session, dir, object, ring, screenshots, script] {
+  cmd->callback([context, options, session, dir, object, ring, screenshots, script, window] {
     if (*object != "textured" && *object != "weak-top") {
       context->exit_code = ReportError(Status(StatusCode::kInvalidArgument, "--object must be textured or weak-top"));
       return;
@@ -78,7 +82,7 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
       return;
     }
     std::unique_ptr<CaptureGui> gui;
-    if (!script->empty() || !screenshots->empty()) {
+    if (*window || !script->empty() || !screenshots->empty()) {
       CaptureGuiOptions gui_options;
       gui_options.screenshot_dir = *screenshots;
       if (!script->empty()) {
@@ -89,11 +93,19 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
         }
         gui_options.script = std::move(*steps);
       } else {
-        gui_options.every_moment = true;
+        gui_options.every_moment = !screenshots->empty();
       }
-      StatusOr<std::unique_ptr<GlContext>> gl = CreateHeadlessGlContext();
-      StatusOr<std::unique_ptr<CaptureGui>> made =
-          gl.ok() ? CaptureGui::Create(std::move(*gl), gui_options) : StatusOr<std::unique_ptr<CaptureGui>>(gl.status());
+      StatusOr<std::unique_ptr<CaptureGui>> made = Status(StatusCode::kInternal, "no screen");
+      if (*window) {
+        StatusOr<std::unique_ptr<GlfwWindow>> opened = GlfwWindow::Open(gui_options.width, gui_options.height,
+                                                                        "viewsphere demo: " + session_dir);
+        made = opened.ok() ? CaptureGui::CreateInWindow(std::move(*opened), gui_options)
+                           : StatusOr<std::unique_ptr<CaptureGui>>(opened.status());
+      } else {
+        StatusOr<std::unique_ptr<GlContext>> gl = CreateHeadlessGlContext();
+        made = gl.ok() ? CaptureGui::Create(std::move(*gl), gui_options)
+                       : StatusOr<std::unique_ptr<CaptureGui>>(gl.status());
+      }
       if (!made.ok()) {
         context->exit_code = ReportError(made.status());
         return;
@@ -110,9 +122,13 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
         context->exit_code = ReportError(done);
         return;
       }
+      if (Status lingered = gui->Linger(); !lingered.ok()) {
+        context->exit_code = ReportError(lingered);
+        return;
+      }
       if (!session->json)
         std::printf("screens: %d drawn, %d screenshots in %s\n", gui->frames_drawn(), gui->screenshots_written(),
-                    screenshots->c_str());
+                    screenshots->empty() ? "(none)" : screenshots->c_str());
     }
   });
 }

@@ -12,9 +12,10 @@ add_library(viewsphere_ui_gui STATIC
   report.cc
   imgui_layer.cc
   capture_screen.cc
-  capture_app.cc)
+  capture_app.cc
+  window.cc)
 target_link_libraries(viewsphere_ui_gui
-  PUBLIC viewsphere_ui_session viewsphere_capture PkgConfig::IMGUI
+  PUBLIC viewsphere_ui_session viewsphere_capture PkgConfig::IMGUI PkgConfig::GLFW
   PRIVATE Open3D::Open3D ${CMAKE_DL_LIBS})
 
 # The renderer against ViewCamera's projection, and the figures' colours on

@@ -1,7 +1,9 @@
 #include "ui/gui/capture_app.h"
 
 #include <filesystem>
+#include <chrono>
 #include <fstream>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -112,7 +114,38 @@ StatusOr<std::unique_ptr<CaptureGui>> CaptureGui::Create(std::unique_ptr<GlConte
   return gui;
 }
 
+StatusOr<std::unique_ptr<CaptureGui>> CaptureGui::CreateInWindow(std::unique_ptr<GlfwWindow> window,
+                                                                 const CaptureGuiOptions& options) {
+  GlfwWindow* raw = window.get();
+  StatusOr<std::unique_ptr<CaptureGui>> gui = Create(std::move(window), options);
+  if (gui.ok()) (*gui)->window_ = raw;
+  return gui;
+}
+
 CaptureGui::~CaptureGui() = default;
+
+StatusOr<CaptureScreen::Frame> CaptureGui::DrawFrame(const CaptureScreenData& data, GuiInput input) {
+  if (window_ && !window_->Poll(&input)) input.keys += 'f';  // closing the window finishes
+  StatusOr<CaptureScreen::Frame> frame = screen_->Draw(data, input, options_.width, options_.height);
+  VS_RETURN_IF_ERROR(frame.status());
+  ++frames_drawn_;
+  if (window_) {
+    cv::Mat shown;
+    VS_RETURN_IF_ERROR(window_->Present(frame->image, &shown));
+    frame->image = shown;
+  }
+  return frame;
+}
+
+Status CaptureGui::Linger() {
+  if (!window_ || !options_.script.empty() || !last_data_) return Status::Ok();
+  for (;;) {
+    StatusOr<CaptureScreen::Frame> frame = DrawFrame(*last_data_, GuiInput());
+    VS_RETURN_IF_ERROR(frame.status());
+    if (frame->actions.finish) return Status::Ok();
+    std::this_thread::sleep_for(std::chrono::milliseconds(33));
+  }
+}
 
 CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
   CaptureScreenData data;
@@ -159,14 +192,17 @@ bool CaptureGui::Holds(const GuiScriptStep& step, const OperatorView& view) cons
 
 Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
   const CaptureScreenData data = DataOf(view);
-  if (options_.every_moment) {
-    StatusOr<CaptureScreen::Frame> frame = screen_->Draw(data, GuiInput(), options_.width, options_.height);
+  last_data_ = data;
+  if (options_.every_moment || (window_ && options_.script.empty())) {
+    StatusOr<CaptureScreen::Frame> frame = DrawFrame(data, GuiInput());
     VS_RETURN_IF_ERROR(frame.status());
-    ++frames_drawn_;
+    if (frame->actions.finish) *stop = true;
+    if (!options_.every_moment) return Status::Ok();
     char name[64];
     std::snprintf(name, sizeof(name), "%04zu_%s.png", view.store->shots().size(), MomentName(view.moment));
     return WriteScreenshot(name, *frame, data, view);
   }
+  bool drew = false;
   while (next_step_ < options_.script.size()) {
     const GuiScriptStep& step = options_.script[next_step_];
     if (step.kind == GuiScriptStep::Kind::kWait) {
@@ -180,18 +216,23 @@ Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
       input.mouse_x = static_cast<float>(step.x);
       input.mouse_y = static_cast<float>(step.y);
       input.mouse_down[0] = true;
-      StatusOr<CaptureScreen::Frame> pressed = screen_->Draw(data, input, options_.width, options_.height);
+      StatusOr<CaptureScreen::Frame> pressed = DrawFrame(data, input);
       VS_RETURN_IF_ERROR(pressed.status());
-      ++frames_drawn_;
       input.mouse_down[0] = false;
     }
-    StatusOr<CaptureScreen::Frame> frame = screen_->Draw(data, input, options_.width, options_.height);
+    StatusOr<CaptureScreen::Frame> frame = DrawFrame(data, input);
     VS_RETURN_IF_ERROR(frame.status());
-    ++frames_drawn_;
+    drew = true;
     if (step.kind == GuiScriptStep::Kind::kScreenshot) VS_RETURN_IF_ERROR(WriteScreenshot(step.file, *frame, data, view));
     // The simulated person shoots by themselves; Finish ends their walk.
     if (frame->actions.finish) *stop = true;
     ++next_step_;
+  }
+  // A window shows every moment, whether or not the script drew it.
+  if (window_ && !drew) {
+    StatusOr<CaptureScreen::Frame> frame = DrawFrame(data, GuiInput());
+    VS_RETURN_IF_ERROR(frame.status());
+    if (frame->actions.finish) *stop = true;
   }
   return Status::Ok();
 }
@@ -217,6 +258,7 @@ Status CaptureGui::WriteScreenshot(const std::string& file, const CaptureScreen:
   const CaptureScreenLayout& layout = screen_->layout();
   nlohmann::json j;
   j["moment"] = MomentName(view.moment);
+  j["drawn_in"] = window_ ? "window" : "offscreen";
   j["width"] = frame.image.cols;
   j["height"] = frame.image.rows;
   j["hint"] = HintJson(data.hint);

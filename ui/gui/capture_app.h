@@ -7,13 +7,16 @@
 // pixels against the data the loop reported.
 #pragma once
 
+#include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "capture/status.h"
 #include "ui/gui/capture_screen.h"
 #include "ui/gui/gui_context.h"
+#include "ui/gui/window.h"
 #include "ui/session/operator_run.h"
 
 namespace viewsphere {
@@ -51,9 +54,13 @@ struct CaptureGuiOptions {
 
 class CaptureGui {
  public:
-  // Draws in `context` (the headless one, or the window's); takes ownership.
+  // Draws offscreen in `context` (the headless one); takes ownership.
   static StatusOr<std::unique_ptr<CaptureGui>> Create(std::unique_ptr<GlContext> context,
                                                       const CaptureGuiOptions& options);
+  // Draws in `window` and shows every frame there; screenshots are the
+  // window's own pixels. Takes ownership.
+  static StatusOr<std::unique_ptr<CaptureGui>> CreateInWindow(std::unique_ptr<GlfwWindow> window,
+                                                              const CaptureGuiOptions& options);
   ~CaptureGui();
 
   // OperatorObserver: one moment of the walk; runs every script step that is
@@ -61,6 +68,9 @@ class CaptureGui {
   Status Observe(const OperatorView& view, bool* stop);
   // After the run: kFailedPrecondition naming the first step that never ran.
   Status Done() const;
+  // In a window without a script: keeps showing the last screen until the
+  // person presses Finish (f) or closes the window. Nothing otherwise.
+  Status Linger();
   int frames_drawn() const { return frames_drawn_; }
   int screenshots_written() const { return screenshots_written_; }
 
@@ -72,7 +82,13 @@ class CaptureGui {
                          const OperatorView& view);
 
   CaptureGuiOptions options_;
+  // Draws one frame of `data` with `input`; in a window also shows it (and
+  // returns the window's pixels as the frame's image).
+  StatusOr<CaptureScreen::Frame> DrawFrame(const CaptureScreenData& data, GuiInput input);
+
   std::unique_ptr<GuiContext> drawing_;
+  GlfwWindow* window_ = nullptr;  // drawing_->gl when drawing in a window
+  std::optional<CaptureScreenData> last_data_;
   std::unique_ptr<CaptureScreen> screen_;  // declared after drawing_: destroyed first
   size_t next_step_ = 0;
   int frames_drawn_ = 0;

@@ -88,31 +88,71 @@ TEST_F(CaptureAppTest, TheScriptRanToItsEnd) {
   }
 }
 
+// The arrow-coloured pixels of a screenshot lie on the side of the image
+// centre that the hint's azimuth step says (the words above the image are that
+// colour too: only the image's middle band counts).
+void ExpectArrowOnTheHintsSide(const cv::Mat& image, const nlohmann::json& j, const std::string& name) {
+  ASSERT_FALSE(image.empty()) << name;
+  ASSERT_TRUE(j["arrow"]["valid"].get<bool>()) << name;
+  ASSERT_FALSE(j["arrow"]["at_target"].get<bool>()) << name;
+  const double step = j["hint"]["azimuth_step_deg"].get<double>();
+  ASSERT_GT(std::abs(step), 5.0) << name;
+  const Eigen::AlignedBox2d preview = BoxOf(j["preview"]);
+  const Eigen::Vector2d middle = preview.center();
+  double sum_x = 0.0;
+  int n = 0;
+  for (int row = static_cast<int>(middle.y() - 120); row < middle.y() + 120; ++row)
+    for (int col = static_cast<int>(preview.min().x()); col < preview.max().x(); ++col)
+      if (Near(Rgb(image, col, row), ArrowColor(), 12)) {
+        sum_x += col + 0.5;
+        ++n;
+      }
+  ASSERT_GT(n, 500) << name;
+  const double offset = sum_x / n - middle.x();
+  // The demo's camera is upright: "right around the object" (a positive step) is right in the image.
+  if (step > 0) EXPECT_GT(offset, 25.0) << name << " step " << step;
+  else EXPECT_LT(offset, -25.0) << name << " step " << step;
+}
+
 TEST_F(CaptureAppTest, TheArrowPointsToTheSideTheHintSays) {
   for (const char* name : {"first_hint", "eight"}) {
-    const nlohmann::json j = Json(name);
-    ASSERT_TRUE(j["arrow"]["valid"].get<bool>()) << name;
-    ASSERT_FALSE(j["arrow"]["at_target"].get<bool>()) << name;
-    const double step = j["hint"]["azimuth_step_deg"].get<double>();
-    ASSERT_GT(std::abs(step), 5.0) << name;
-    // Arrow-coloured pixels in the image's middle band (the words above are that colour too).
-    const cv::Mat image = Png(name);
-    const Eigen::AlignedBox2d preview = BoxOf(j["preview"]);
-    const Eigen::Vector2d middle = preview.center();
-    double sum_x = 0.0;
-    int n = 0;
-    for (int row = static_cast<int>(middle.y() - 120); row < middle.y() + 120; ++row)
-      for (int col = static_cast<int>(preview.min().x()); col < preview.max().x(); ++col)
-        if (Near(Rgb(image, col, row), ArrowColor(), 12)) {
-          sum_x += col + 0.5;
-          ++n;
-        }
-    ASSERT_GT(n, 500) << name;
-    const double offset = sum_x / n - middle.x();
-    // The demo's camera is upright: "right around the object" (a positive step) is right in the image.
-    if (step > 0) EXPECT_GT(offset, 25.0) << name << " step " << step;
-    else EXPECT_LT(offset, -25.0) << name << " step " << step;
+    EXPECT_EQ(Json(name)["drawn_in"], "offscreen");
+    ExpectArrowOnTheHintsSide(Png(name), Json(name), name);
   }
+}
+
+TEST_F(CaptureAppTest, InAWindowTheScreenIsWhatTheWindowShows) {
+  // A real GLFW window on a virtual X server; the screenshot is read back from the window.
+  const std::string script = *root_ + "/window.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"wait": "shots", "at_least": 4, "moment": "before_move"},
+    {"screenshot": "window.png"},
+    {"key": "f"}
+  ]})");
+  std::vector<std::string> argv = {"xvfb-run", "-a", "-s", "-screen 0 1280x720x24"};
+  for (const std::string& arg : viewsphere_test::ViewsphereArgv(
+           {"demo", "--gui", "--session", *root_ + "/window_session", "--no-colmap", "--script", script,
+            "--screenshots", *root_ + "/window_shots"}))
+    argv.push_back(arg);
+  const RunResult r = viewsphere_test::RunProcess(argv, viewsphere_test::ViewsphereOptions(WithTimeout(300)));
+  // Finished early by the script's f: the walk is saved, not complete (exit 1).
+  EXPECT_EQ(r.exit_code, 1) << Describe(r);
+  EXPECT_NE(r.out.find("demo: 4 shots"), std::string::npos) << Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(ReadText(*root_ + "/window_shots/window.json"));
+  EXPECT_EQ(j["drawn_in"], "window");
+  ExpectArrowOnTheHintsSide(cv::imread(*root_ + "/window_shots/window.png"), j, "window");
+  EXPECT_EQ(VerifySession(*root_ + "/window_session").shots.size(), 4u);
+  EXPECT_TRUE(fs::exists(*root_ + "/window_session/model/images.bin"));
+}
+
+TEST_F(CaptureAppTest, WithoutADisplayTheWindowIsRefusedPointingToTheReport) {
+  const RunResult r = viewsphere_test::RunViewsphere({"demo", "--gui", "--session", *root_ + "/no_display"},
+                                                     WithTimeout(60).Env("DISPLAY", "").Env("WAYLAND_DISPLAY", ""));
+  EXPECT_EQ(r.exit_code, 3) << Describe(r);
+  EXPECT_NE(r.err.find("no display for the window: DISPLAY is not set"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.err.find("viewsphere report DIR"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.err.find("--screenshots DIR"), std::string::npos) << Describe(r);
+  EXPECT_FALSE(fs::exists(*root_ + "/no_display"));
 }
 
 TEST_F(CaptureAppTest, TheIcosahedronHasTheLoopsCertainties) {
