@@ -19,7 +19,8 @@ add_executable(viewsphere
   cmd_export.cc
   cmd_report.cc
   bench/cmd_bench.cc
-  bench/guidance_bench.cc)
+  bench/guidance_bench.cc
+  bench/gui_bench.cc)
 target_link_libraries(viewsphere PRIVATE viewsphere_ui_gui viewsphere_ui_session CLI11::CLI11)
 # build/viewsphere, where the README and scripts expect it.
 set_target_properties(viewsphere PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
@@ -41,6 +42,13 @@ viewsphere_add_test(bench_operator_test
   SOURCES bench/operator_bench_test.cc
   LIBS viewsphere_capture
   TIMEOUT 300
+  CLI)
+# End to end: `viewsphere bench gui` with a tiny budget; its rows add up.
+viewsphere_add_test(bench_gui_test
+  SOURCES bench/gui_bench_test.cc
+  LIBS viewsphere_capture
+  TIMEOUT 300
+  LABELS gui
   CLI)
 # The catch-all around every subcommand.
 viewsphere_add_test(cli_guard_test

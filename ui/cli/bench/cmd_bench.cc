@@ -7,6 +7,7 @@
 
 #include "capture/stats.h"
 #include "ui/cli/bench/guidance_bench.h"
+#include "ui/cli/bench/gui_bench.h"
 #include "ui/cli/commands.h"
 #include "ui/session/operator_run.h"
 
@@ -156,6 +157,29 @@ void AddBenchCommand(CLI::App* app, CommandContext* context) {
                    "moves back on a \"would not register\" before shooting anyway (0 = no live pose use)")
       ->capture_default_str();
   oper->callback([op, context] { context->exit_code = RunBenchOperator(*op); });
+
+  auto gui = std::make_shared<GuiBenchOptions>();
+  CLI::App* gui_cmd = bench->add_subcommand(
+      "gui",
+      "Frame times of the capture screen (camera-rate preview) idle and beside the demo's SfM, and of the model\n"
+      "view drawing N points while it orbits; headless unless --window");
+  gui_cmd->add_option("--seconds", gui->seconds, "seconds per capture-screen measurement")->capture_default_str();
+  gui_cmd->add_flag("--window", gui->window, "draw in a GLFW window (needs a display: xvfb-run -a)");
+  gui_cmd->add_flag("--no-sfm{false}", gui->with_sfm, "skip the measurement beside the demo's SfM");
+  gui_cmd->add_option("--points", gui->cloud_points, "model view sizes (points)")->delimiter(',')->capture_default_str();
+  gui_cmd->add_option("--cloud-frames", gui->cloud_frames, "frames per model view size")->capture_default_str();
+  gui_cmd->callback([gui, context] {
+    StatusOr<std::vector<GuiBenchRow>> rows = RunGuiBench(*gui);
+    if (!rows.ok()) {
+      context->exit_code = ReportError(rows.status());
+      return;
+    }
+    std::printf("%-78s %7s %7s %9s %8s %8s\n", "what", "frames", "fps", "median ms", "p95 ms", "max ms");
+    for (const GuiBenchRow& row : *rows)
+      std::printf("%-78s %7d %7.1f %9.1f %8.1f %8.1f\n", row.what.c_str(), row.frames, row.fps, row.median_ms,
+                  row.p95_ms, row.max_ms);
+    context->exit_code = 0;
+  });
 }
 
 }  // namespace viewsphere

@@ -1,0 +1,33 @@
+// `viewsphere bench gui`: frame times of the capture screen (1280x720 with a
+// camera-rate preview, headless or in a window) idle and while the demo's SfM
+// runs on another thread, and of the model view drawing N points while it
+// orbits. Figures only: the goals are in the issue, not asserted here.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "capture/status.h"
+
+namespace viewsphere {
+
+struct GuiBenchOptions {
+  int width = 1280;
+  int height = 720;
+  double seconds = 5.0;                        // per capture-screen measurement
+  bool window = false;                         // draw in a GLFW window (needs a display)
+  bool with_sfm = true;                        // also measure while the demo's walk runs
+  std::vector<int> cloud_points = {1000000};   // model view sizes
+  int cloud_frames = 20;                       // frames per model view size
+  Status Check() const;
+};
+
+struct GuiBenchRow {
+  std::string what;
+  int frames = 0;
+  double fps = 0.0, median_ms = 0.0, p95_ms = 0.0, max_ms = 0.0;
+};
+
+StatusOr<std::vector<GuiBenchRow>> RunGuiBench(const GuiBenchOptions& options);
+
+}  // namespace viewsphere
