@@ -10,11 +10,10 @@
 #include <set>
 
 #include "capture/session_recorder.h"
-#include "guidance/auto_shoot.h"
-#include "guidance/shot_worker.h"
-#include "recon/sfm/live_localizer.h"
 #include "ui/cli/commands.h"
 #include "ui/session/operator_run.h"
+#include "ui/gui/live_app.h"
+#include "ui/session/live_capture.h"
 #include "ui/session/session_loop.h"
 #include "ui/cli/terminal.h"
 
@@ -27,154 +26,29 @@ void PrintErr(const std::string& line) {
   std::fflush(stderr);
 }
 
-// How a loop over a frame source runs.
-struct LoopRun {
-  RecordOptions record;
-  SessionLoopOptions session;
-  // Replays: every shot is processed before the next frame is read (JSON lines
-  // in order, latency per shot). Live cameras: SfM on a worker thread.
-  bool synchronous = false;
-  // Resume: re-run the SfM over the saved shots before new frames.
-  bool catch_up = false;
-  // Resumed replays skip the input files the session already holds.
-  std::set<std::string> skip_sources;
-  // Live cameras: shoot automatically when the live pose is at the hint and
-  // predicts the shot would register (instead of the interval).
-  bool auto_trigger = false;
-  // ... within these tolerances of the hint's target.
-  AutoShootOptions auto_shoot;
-};
-
-// What the preview shows between shots: the live pose against the hint.
-struct LiveView {
-  std::optional<LivePose> pose;
-  std::chrono::steady_clock::time_point localized_at{}, printed_at{}, shot_at{};
-  Hint hint;
-  bool has_frame = false;
-  ObjectFrame frame;
-};
-
-// "live: azimuth 35°, elevation 20°, 3.1 radii; move right 12° ...; a shot now would register"
-std::string DescribeLive(const LiveView& view, const HintOptions& options) {
-  if (!view.pose) return "live: no model to localize against yet";
-  const LivePose& pose = *view.pose;
-  if (!pose.localized) return "live: not localized (" + pose.message + ")";
-  std::string line = "live:";
-  if (view.has_frame) {
-    const SphericalPose here = view.frame.CameraSpherical(pose.cam_from_world);
-    char text[160];
-    std::snprintf(text, sizeof(text), " azimuth %.0f°, elevation %.0f°, %.1f radii", here.azimuth_deg,
-                  here.elevation_deg, here.distance);
-    line += text;
-    if (view.hint.has_target) line += "; to the hint: " + DescribeMove(here, view.hint.target, options);
-  }
-  return line + (pose.would_register ? "; a shot now would register" : "; a shot now would NOT register: " + pose.message);
-}
-
-bool AtHint(const LiveView& view, const LoopRun& run) {
-  return DecideAutoShoot(view.pose ? &*view.pose : nullptr, view.has_frame ? &view.frame : nullptr, view.hint,
-                         run.auto_shoot)
-      .shoot;
-}
-
-int RunLoop(CommandContext* context, const LoopRun& run) {
+int RunLoop(CommandContext* context, const LiveCaptureOptions& run) {
   StopSignals signals;
   std::unique_ptr<KeyReader> keys;
-  SessionLoop session(run.record.session_dir, run.session);
-  std::unique_ptr<ShotWorker> worker;
-  std::map<int, ShotRecord> submitted;  // shot id -> record, for the worker's completions
-  // Live pose: the index is rebuilt on the worker thread after each shot and
-  // read by the recording thread for every preview frame (LiveLocalizer is
-  // made for exactly these two threads).
-  LiveLocalizer localizer;
-  LiveView live;
-  // Guidance has nothing left to hint (from the worker's last completion; the
-  // loop itself belongs to the worker thread while it runs).
-  bool finished = false;
-  const auto live_period = std::chrono::milliseconds(200);  // 5 Hz
-
-  auto apply_completions = [&](SessionStore* store) -> Status {
-    if (!worker) return Status::Ok();
-    for (ShotWorker::Completion& done : worker->Poll()) {
-      VS_RETURN_IF_ERROR(session.Record(store, submitted.at(done.shot_id), done.outcome, done.after));
-      finished = done.after.finished;
-      submitted.erase(done.shot_id);
-      if (done.outcome.ok()) {
-        live.hint = done.outcome->next_hint;
-        live.has_frame = done.outcome->has_frame;
-        live.frame = done.outcome->frame;
-      }
-    }
-    return Status::Ok();
-  };
-
-  RecordEvents events;
-  events.info = [](const std::string& line) { PrintErr(line); };
-  events.warning = [](const std::string& line) { PrintErr(line); };
-  events.stop_requested = [&] {
-    if (StopSignals::Requested()) return true;
-    // A live session ends when guidance has nothing left to hint.
-    return !run.synchronous && session.started() && finished && (!worker || worker->Pending() == 0);
-  };
+  LiveCaptureHooks hooks;
+  hooks.info = [](const std::string& line) { PrintErr(line); };
+  hooks.warning = [](const std::string& line) { PrintErr(line); };
+  hooks.stop_requested = [] { return StopSignals::Requested(); };
   if (run.record.keys) {
     keys = std::make_unique<KeyReader>();
-    events.poll_key = [&keys] { return keys->Poll(); };
+    hooks.poll_key = [&keys] { return keys->Poll(); };
   }
-  if (!run.skip_sources.empty())
-    events.shot_due = [&run](const Frame& frame) { return run.skip_sources.count(frame.source_name) == 0; };
-  if (!run.synchronous) {
-    events.on_frame = [&](const Frame& frame) {
-      const auto now = std::chrono::steady_clock::now();
-      if (!localizer.HasIndex() || now - live.localized_at < live_period) return;
-      StatusOr<LivePose> pose = localizer.Localize(frame.image);
-      live.localized_at = now;
-      if (pose.ok()) live.pose = *pose;
-      if (now - live.printed_at >= std::chrono::seconds(1) && !run.session.json && !run.session.quiet) {
-        std::printf("  %s\n", DescribeLive(live, run.session.loop.guidance.hints).c_str());
-        std::fflush(stdout);
-        live.printed_at = now;
-      }
-    };
-  }
-  if (run.auto_trigger) {
-    events.shot_due = [&](const Frame&) {
-      const auto now = std::chrono::steady_clock::now();
-      // Until a model exists there is nothing to localize against: shoot on the interval.
-      const bool no_model = !localizer.HasIndex();
-      const double interval = run.record.interval_s > 0 ? run.record.interval_s : 1.0;
-      const bool due = (no_model && now - live.shot_at >= std::chrono::duration<double>(interval)) ||
-                       (!no_model && worker && worker->Pending() == 0 && AtHint(live, run) &&
-                        now - live.shot_at >= std::chrono::seconds(1));
-      if (due) live.shot_at = now;
-      return due;
-    };
-  }
-  events.on_store = [&](SessionStore* store, const ShotRecord* saved, bool final) -> Status {
-    if (!session.started()) {
-      VS_RETURN_IF_ERROR(session.Start(store->header()));
-      if (run.catch_up) VS_RETURN_IF_ERROR(session.CatchUp(store));
-      finished = session.loop()->Finished();  // no worker yet: the loop is this thread's
-      if (!run.synchronous)
-        worker = std::make_unique<ShotWorker>(session.loop(), [&localizer](const CaptureLoop& loop, const ShotWorker::Completion&) {
-          if (loop.sfm().HasModel()) (void)localizer.Update(loop.sfm());
-        });
-    }
-    if (saved != nullptr) {
-      if (run.synchronous) {
-        VS_RETURN_IF_ERROR(session.Process(store, *saved));
-      } else {
-        submitted[saved->id] = *saved;
-        worker->Submit(saved->id, session.PathOf(*saved), session.NameOf(*saved));
-      }
-    }
-    if (final && worker) worker->Drain();
-    VS_RETURN_IF_ERROR(apply_completions(store));
-    if (final) return session.Finish(store);
-    return Status::Ok();
+  // Once a second, where the live pose says the camera is.
+  std::chrono::steady_clock::time_point printed_at{};
+  hooks.on_preview = [&](const Frame&, const LiveView& live) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!live.pose || run.session.json || run.session.quiet || now - printed_at < std::chrono::seconds(1)) return;
+    std::printf("  %s\n", DescribeLive(live, run.session.loop.guidance.hints).c_str());
+    std::fflush(stdout);
+    printed_at = now;
   };
-
-  const RecordSummary summary = RecordShots(run.record, context->registry, events);
-  if (!session.started()) {
+  const LiveCaptureResult result = RunLiveCapture(run, context->registry, hooks);
+  const RecordSummary& summary = result.summary;
+  if (!result.started) {
     // Nothing was recorded (bad camera, busy session, ...).
     if (!summary.status.ok()) return ReportError(summary.status);
     return ReportError(Status(StatusCode::kNotFound, run.record.camera_uri + " gave no shot; nothing to reconstruct"));
@@ -183,6 +57,44 @@ int RunLoop(CommandContext* context, const LoopRun& run) {
                                     run.record.session_dir + "`");
   // The model was written before the session closed (RecordEvents::on_store, final).
   if (!summary.status.ok()) return ReportError(summary.status);
+  return 0;
+}
+
+// `capture --gui` / `--screenshots`: the capture screen over the live loop.
+int RunScreens(CommandContext* context, const LiveCaptureOptions& run, LiveScreensOptions screens, bool window,
+               const std::string& script) {
+  if (!script.empty()) {
+    StatusOr<std::vector<GuiScriptStep>> steps = ReadGuiScript(script);
+    if (!steps.ok()) return ReportError(steps.status());
+    screens.script = std::move(*steps);
+  }
+  screens.auto_shoot = run.auto_trigger;
+  if (Status check = screens.Check(); !check.ok()) return ReportError(check);
+  std::unique_ptr<GlfwWindow> opened;
+  std::unique_ptr<GlContext> headless;
+  if (window) {
+    StatusOr<std::unique_ptr<GlfwWindow>> made =
+        GlfwWindow::Open(screens.width, screens.height, "viewsphere capture: " + run.record.session_dir);
+    if (!made.ok()) return ReportError(made.status());
+    opened = std::move(*made);
+  } else {
+    StatusOr<std::unique_ptr<GlContext>> made = CreateHeadlessGlContext();
+    if (!made.ok()) return ReportError(made.status());
+    headless = std::move(*made);
+  }
+  StopSignals signals;
+  StatusOr<LiveScreensResult> result = RunLiveScreens(run, context->registry, screens, std::move(opened),
+                                                      std::move(headless), [] { return StopSignals::Requested(); });
+  if (!result.ok()) return ReportError(result.status());
+  const RecordSummary& summary = result->capture.summary;
+  std::printf("screens: %d drawn, %d screenshots; %d shots saved in %s\n", result->frames_drawn,
+              result->screenshots_written, summary.session_shots, run.record.session_dir.c_str());
+  if (!result->capture.started) {
+    if (!summary.status.ok()) return ReportError(summary.status);
+    return ReportError(Status(StatusCode::kNotFound, run.record.camera_uri + " gave no shot; nothing to reconstruct"));
+  }
+  if (!summary.status.ok()) return ReportError(summary.status);
+  if (!result->script.ok()) return ReportError(result->script);
   return 0;
 }
 
@@ -227,7 +139,7 @@ SessionOrigin OriginOf(const SessionSnapshot& snapshot) {
 }  // namespace
 
 void AddReplayCommand(CLI::App* app, CommandContext* context) {
-  auto run = std::make_shared<LoopRun>();
+  auto run = std::make_shared<LiveCaptureOptions>();
   auto folder = std::make_shared<std::string>();
   auto strict = std::make_shared<bool>(false);
   CLI::App* cmd = app->add_subcommand(
@@ -263,7 +175,7 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
                                                       run->record.session_dir + "` or choose a new folder"));
       return;
     }
-    LoopRun replay = *run;
+    LiveCaptureOptions replay = *run;
     const std::string absolute = fs::absolute(*folder).lexically_normal().string();
     replay.record.camera_uri = "folder:" + absolute;
     replay.record.interval_s = 0.0;
@@ -280,7 +192,7 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
 }
 
 void AddCaptureCommand(CLI::App* app, CommandContext* context) {
-  auto run = std::make_shared<LoopRun>();
+  auto run = std::make_shared<LiveCaptureOptions>();
   CLI::App* cmd = app->add_subcommand(
       "capture",
       "Guided capture from a camera: every shot is saved to the session and added to the SfM model on a worker\n"
@@ -307,8 +219,19 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("--width", run->record.width, "requested image width");
   cmd->add_option("--height", run->record.height, "requested image height");
   cmd->add_flag("--no-motion-check{false}", run->record.check_motion, "do not reject frames for camera motion");
+  auto screens = std::make_shared<LiveScreensOptions>();
+  auto window = std::make_shared<bool>(false);
+  auto script = std::make_shared<std::string>();
+  cmd->add_flag("--gui", *window,
+                "the capture screen in a window: the camera image with the hint arrow, would/would not register,\n"
+                "the icosahedron, the strip of shots; space shoots, a toggles auto, f finishes (needs a display)");
+  cmd->add_option("--screenshots", screens->screenshot_dir,
+                  "draw the capture screen offscreen (or, with --gui, read it back from the window) into this folder\n"
+                  "when --script asks");
+  cmd->add_option("--script", *script, "GUI script (JSON {\"steps\": [...]}, see docs/gui.md); waits time out");
+  cmd->add_option("--script-timeout", screens->wait_timeout_s, "seconds a script's wait may take")->capture_default_str();
   AddLoopOptions(cmd, &run->session);
-  cmd->callback([context, run] {
+  cmd->callback([context, run, screens, window, script] {
     if (Status check = run->session.Check(); !check.ok()) {
       context->exit_code = ReportError(check);
       return;
@@ -317,9 +240,13 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
       context->exit_code = ReportError(check);
       return;
     }
-    LoopRun capture = *run;
+    LiveCaptureOptions capture = *run;
     capture.record.app_options = {{"command", "capture"}};
-    context->exit_code = RunLoop(context, capture);
+    if (!*window && script->empty() && screens->screenshot_dir.empty()) {
+      context->exit_code = RunLoop(context, capture);
+      return;
+    }
+    context->exit_code = RunScreens(context, capture, *screens, *window, *script);
   });
 }
 
@@ -349,7 +276,7 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
       context->exit_code = ResumeDemo(context, *dir, *options);
       return;
     }
-    LoopRun run;
+    LiveCaptureOptions run;
     run.session = *options;
     run.catch_up = true;
     run.record.session_dir = *dir;

@@ -13,7 +13,8 @@ add_library(viewsphere_ui_gui STATIC
   imgui_layer.cc
   capture_screen.cc
   capture_app.cc
-  window.cc)
+  window.cc
+  live_app.cc)
 target_link_libraries(viewsphere_ui_gui
   PUBLIC viewsphere_ui_session viewsphere_capture PkgConfig::IMGUI PkgConfig::GLFW
   PRIVATE Open3D::Open3D ${CMAKE_DL_LIBS})

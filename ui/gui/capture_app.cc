@@ -50,10 +50,12 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path) {
       if (s.contains("wait")) {
         step.kind = GuiScriptStep::Kind::kWait;
         step.condition = s["wait"].get<std::string>();
-        if (step.condition != "shots" && step.condition != "registered" && step.condition != "model" &&
-            step.condition != "complete" && step.condition != "any")
-          return Status(StatusCode::kCorrupt,
-                        where + ": wait must be shots, registered, model, complete or any, not '" + step.condition + "'");
+        if (step.condition != "preview" && step.condition != "shots" && step.condition != "outcomes" &&
+            step.condition != "registered" && step.condition != "model" && step.condition != "complete" &&
+            step.condition != "any")
+          return Status(StatusCode::kCorrupt, where +
+                                                  ": wait must be preview, shots, outcomes, registered, model, "
+                                                  "complete or any, not '" + step.condition + "'");
         step.at_least = s.value("at_least", 0);
         step.moment = s.value("moment", std::string());
         if (!step.moment.empty() && step.moment != "before_move" && step.moment != "after_shot")
@@ -181,13 +183,30 @@ CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
   return data;
 }
 
-bool CaptureGui::Holds(const GuiScriptStep& step, const OperatorView& view) const {
-  if (!step.moment.empty() && step.moment != MomentName(view.moment)) return false;
-  if (step.condition == "shots") return static_cast<int>(view.store->shots().size()) >= step.at_least;
-  if (step.condition == "registered") return view.loop->NumRegistered() >= step.at_least;
-  if (step.condition == "model") return view.loop->report().has_frame;
-  if (step.condition == "complete") return view.loop->Complete();
-  return true;
+const GuiScriptStep* GuiScriptRunner::Next(const GuiScriptState& state) {
+  while (next_ < steps_.size()) {
+    const GuiScriptStep& step = steps_[next_];
+    if (step.kind != GuiScriptStep::Kind::kWait) return &step;
+    bool holds = step.moment.empty() || step.moment == state.moment;
+    if (step.condition == "preview") holds = holds && state.preview;
+    if (step.condition == "shots") holds = holds && state.shots >= step.at_least;
+    if (step.condition == "outcomes") holds = holds && state.outcomes >= step.at_least;
+    if (step.condition == "registered") holds = holds && state.registered >= step.at_least;
+    if (step.condition == "model") holds = holds && state.model;
+    if (step.condition == "complete") holds = holds && state.complete;
+    if (!holds) return nullptr;
+    ++next_;
+  }
+  return nullptr;
+}
+
+Status GuiScriptRunner::Unfinished(const std::string& why) const {
+  if (finished()) return Status::Ok();
+  const GuiScriptStep& step = steps_[next_];
+  std::string what = step.kind == GuiScriptStep::Kind::kWait ? "wait " + step.condition : "the step after it";
+  if (step.kind == GuiScriptStep::Kind::kWait && step.at_least > 0) what += " >= " + std::to_string(step.at_least);
+  return Status(StatusCode::kFailedPrecondition,
+                "GUI script step " + std::to_string(next_ + 1) + " (" + what + ") never happened " + why);
 }
 
 Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
@@ -203,13 +222,16 @@ Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
     return WriteScreenshot(name, *frame, data, view);
   }
   bool drew = false;
-  while (next_step_ < options_.script.size()) {
-    const GuiScriptStep& step = options_.script[next_step_];
-    if (step.kind == GuiScriptStep::Kind::kWait) {
-      if (!Holds(step, view)) break;
-      ++next_step_;
-      continue;
-    }
+  GuiScriptState state;
+  state.preview = view.image != nullptr;
+  state.shots = static_cast<int>(view.store->shots().size());
+  state.outcomes = state.shots;  // the demo processes each shot before the next moment
+  state.registered = view.loop->NumRegistered();
+  state.model = view.loop->report().has_frame;
+  state.complete = view.loop->Complete();
+  state.moment = MomentName(view.moment);
+  while (const GuiScriptStep* next = script_.Next(state)) {
+    const GuiScriptStep& step = *next;
     GuiInput input;
     if (step.kind == GuiScriptStep::Kind::kKey) input.keys = step.keys;
     if (step.kind == GuiScriptStep::Kind::kClick) {
@@ -226,7 +248,7 @@ Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
     if (step.kind == GuiScriptStep::Kind::kScreenshot) VS_RETURN_IF_ERROR(WriteScreenshot(step.file, *frame, data, view));
     // The simulated person shoots by themselves; Finish ends their walk.
     if (frame->actions.finish) *stop = true;
-    ++next_step_;
+    script_.Advance();
   }
   // A window shows every moment, whether or not the script drew it.
   if (window_ && !drew) {
@@ -237,30 +259,22 @@ Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
   return Status::Ok();
 }
 
-Status CaptureGui::Done() const {
-  if (next_step_ >= options_.script.size()) return Status::Ok();
-  const GuiScriptStep& step = options_.script[next_step_];
-  std::string what = step.kind == GuiScriptStep::Kind::kWait ? "wait " + step.condition : "the step after it";
-  if (step.kind == GuiScriptStep::Kind::kWait && step.at_least > 0) what += " >= " + std::to_string(step.at_least);
-  return Status(StatusCode::kFailedPrecondition, "GUI script step " + std::to_string(next_step_ + 1) + " (" + what +
-                                                     ") never happened before the walk ended");
-}
+Status CaptureGui::Done() const { return script_.Unfinished("before the walk ended"); }
 
-Status CaptureGui::WriteScreenshot(const std::string& file, const CaptureScreen::Frame& frame,
-                                   const CaptureScreenData& data, const OperatorView& view) {
-  const fs::path png = fs::path(options_.screenshot_dir) / file;
+Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, const CaptureScreenLayout& layout,
+                              const CaptureScreenData& data, const std::string& moment, bool in_window) {
+  const fs::path png(path);
   std::vector<uchar> bytes;
   const std::string ext = png.extension().string();
-  if (!cv::imencode(ext, frame.image, bytes, ext == ".jpg" ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, 85} : std::vector<int>{}))
+  if (!cv::imencode(ext, image, bytes, ext == ".jpg" ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, 85} : std::vector<int>{}))
     return Status(StatusCode::kInternal, png.string() + ": the screenshot could not be encoded");
   VS_RETURN_IF_ERROR(
       WriteFileDurably(png.string(), std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size())));
-  const CaptureScreenLayout& layout = screen_->layout();
   nlohmann::json j;
-  j["moment"] = MomentName(view.moment);
-  j["drawn_in"] = window_ ? "window" : "offscreen";
-  j["width"] = frame.image.cols;
-  j["height"] = frame.image.rows;
+  j["moment"] = moment;
+  j["drawn_in"] = in_window ? "window" : "offscreen";
+  j["width"] = image.cols;
+  j["height"] = image.rows;
   j["hint"] = HintJson(data.hint);
   j["hint"]["azimuth_step_deg"] = data.hint.azimuth_step_deg;
   j["complete"] = data.complete;
@@ -294,7 +308,13 @@ Status CaptureGui::WriteScreenshot(const std::string& file, const CaptureScreen:
                           {"reason", data.shots[i].reason},
                           {"tile", BoxJson(layout.tiles[i])}});
   const fs::path json_path = fs::path(png).replace_extension(".json");
-  VS_RETURN_IF_ERROR(WriteFileDurably(json_path.string(), std::string_view(j.dump(2) + "\n")));
+  return WriteFileDurably(json_path.string(), std::string_view(j.dump(2) + "\n"));
+}
+
+Status CaptureGui::WriteScreenshot(const std::string& file, const CaptureScreen::Frame& frame,
+                                   const CaptureScreenData& data, const OperatorView& view) {
+  VS_RETURN_IF_ERROR(WriteCaptureScreenshot((fs::path(options_.screenshot_dir) / file).string(), frame.image,
+                                            screen_->layout(), data, MomentName(view.moment), window_ != nullptr));
   ++screenshots_written_;
   return Status::Ok();
 }

@@ -22,8 +22,10 @@
 namespace viewsphere {
 
 // One step of a script (JSON: {"steps": [ ... ]}):
-//   {"wait": "shots"|"registered"|"model"|"complete"|"any", "at_least": N, "moment": "before_move"|"after_shot"}
-//       blocks until the walk reaches that state (at_least for shots/registered; moment optional);
+//   {"wait": "preview"|"shots"|"outcomes"|"registered"|"model"|"complete"|"any", "at_least": N,
+//    "moment": "before_move"|"after_shot"}
+//       blocks until the session reaches that state (at_least for shots/outcomes/registered; the
+//       demo's moment optional);
 //   {"key": " "}           types the characters in the next frame (space shoot, a auto, f finish);
 //   {"click": [x, y]}      presses and releases the left button there (pixels of the screen);
 //   {"screenshot": "name.png"}  writes the next frame to SCREENSHOTS/name.png (or .jpg) and name.json.
@@ -40,6 +42,42 @@ struct GuiScriptStep {
 
 // kNotFound / kCorrupt naming the file and the step at fault.
 StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path);
+
+// What a script's waits look at.
+struct GuiScriptState {
+  bool preview = false;   // a camera frame has arrived
+  int shots = 0;          // saved in the session
+  int outcomes = 0;       // shots the loop has finished with
+  int registered = 0;
+  bool model = false;     // an object frame exists
+  bool complete = false;
+  std::string moment;     // the demo's moment ("before_move", "after_shot"); empty live
+};
+
+// Runs a script's steps in order against the states it is shown.
+class GuiScriptRunner {
+ public:
+  explicit GuiScriptRunner(std::vector<GuiScriptStep> steps) : steps_(std::move(steps)) {}
+  // Passes the waits that `state` satisfies; the step to run now (key, click,
+  // screenshot), or nullptr when the script waits or has ended.
+  const GuiScriptStep* Next(const GuiScriptState& state);
+  // The step Next returned has run.
+  void Advance() { ++next_; }
+  bool empty() const { return steps_.empty(); }
+  bool finished() const { return next_ >= steps_.size(); }
+  // kFailedPrecondition naming the first step that never ran (OK when finished).
+  Status Unfinished(const std::string& why) const;
+
+ private:
+  std::vector<GuiScriptStep> steps_;
+  size_t next_ = 0;
+};
+
+// Writes a capture-screen picture to `path` (.png or .jpg, durably) and beside
+// it a JSON of what it shows: the hint, the arrow, the faces, the shots and
+// where each was drawn (the icosahedron's view camera included).
+Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, const CaptureScreenLayout& layout,
+                              const CaptureScreenData& data, const std::string& moment, bool in_window);
 
 struct CaptureGuiOptions {
   int width = 1280;
@@ -75,9 +113,8 @@ class CaptureGui {
   int screenshots_written() const { return screenshots_written_; }
 
  private:
-  explicit CaptureGui(CaptureGuiOptions options) : options_(std::move(options)) {}
+  explicit CaptureGui(CaptureGuiOptions options) : options_(std::move(options)), script_(options_.script) {}
   CaptureScreenData DataOf(const OperatorView& view);
-  bool Holds(const GuiScriptStep& step, const OperatorView& view) const;
   Status WriteScreenshot(const std::string& file, const CaptureScreen::Frame& frame, const CaptureScreenData& data,
                          const OperatorView& view);
 
@@ -90,7 +127,7 @@ class CaptureGui {
   GlfwWindow* window_ = nullptr;  // drawing_->gl when drawing in a window
   std::optional<CaptureScreenData> last_data_;
   std::unique_ptr<CaptureScreen> screen_;  // declared after drawing_: destroyed first
-  size_t next_step_ = 0;
+  GuiScriptRunner script_;
   int frames_drawn_ = 0;
   int screenshots_written_ = 0;
   std::map<int, cv::Mat> thumbnails_;  // by shot id

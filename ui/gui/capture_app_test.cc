@@ -4,8 +4,12 @@
 // the side the hint says, the faces have their certainties' colours, every
 // shot's tile has its status colour, the complete signal appears; and bad
 // scripts are refused.
+#include <csignal>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <memory>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -121,20 +125,55 @@ TEST_F(CaptureAppTest, TheArrowPointsToTheSideTheHintSays) {
   }
 }
 
+// A virtual X server of the test's own (xvfb-run's clean-up can fail after
+// the command and replace its exit status).
+class VirtualDisplay {
+ public:
+  bool Start() {
+    for (int n = 90; n < 140; ++n) {
+      if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) || fs::exists("/tmp/.X" + std::to_string(n) + "-lock"))
+        continue;
+      server_ = std::make_unique<viewsphere_test::ChildProcess>(
+          std::vector<std::string>{"Xvfb", ":" + std::to_string(n), "-screen", "0", "1280x720x24", "-nolisten", "tcp"},
+          WithTimeout(600));
+      for (int wait = 0; wait < 100; ++wait) {
+        if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n))) {
+          display_ = ":" + std::to_string(n);
+          return true;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      server_.reset();
+    }
+    return false;
+  }
+  ~VirtualDisplay() {
+    if (server_) {
+      server_->Signal(SIGTERM);
+      server_->Wait();
+    }
+  }
+  const std::string& display() const { return display_; }
+
+ private:
+  std::unique_ptr<viewsphere_test::ChildProcess> server_;
+  std::string display_;
+};
+
 TEST_F(CaptureAppTest, InAWindowTheScreenIsWhatTheWindowShows) {
   // A real GLFW window on a virtual X server; the screenshot is read back from the window.
+  VirtualDisplay x;
+  ASSERT_TRUE(x.Start()) << "Xvfb did not start (package xvfb)";
   const std::string script = *root_ + "/window.json";
   viewsphere_test::WriteBytes(script, R"({"steps": [
     {"wait": "shots", "at_least": 4, "moment": "before_move"},
     {"screenshot": "window.png"},
     {"key": "f"}
   ]})");
-  std::vector<std::string> argv = {"xvfb-run", "-a", "-s", "-screen 0 1280x720x24"};
-  for (const std::string& arg : viewsphere_test::ViewsphereArgv(
-           {"demo", "--gui", "--session", *root_ + "/window_session", "--no-colmap", "--script", script,
-            "--screenshots", *root_ + "/window_shots"}))
-    argv.push_back(arg);
-  const RunResult r = viewsphere_test::RunProcess(argv, viewsphere_test::ViewsphereOptions(WithTimeout(300)));
+  const RunResult r = viewsphere_test::RunViewsphere(
+      {"demo", "--gui", "--session", *root_ + "/window_session", "--no-colmap", "--script", script, "--screenshots",
+       *root_ + "/window_shots"},
+      WithTimeout(300).Env("DISPLAY", x.display()));
   // Finished early by the script's f: the walk is saved, not complete (exit 1).
   EXPECT_EQ(r.exit_code, 1) << Describe(r);
   EXPECT_NE(r.out.find("demo: 4 shots"), std::string::npos) << Describe(r);
@@ -237,6 +276,51 @@ TEST_F(CaptureAppTest, TheCompleteSignalAppears) {
   EXPECT_GT(green, 0.5 * all);
   // Earlier screens were not complete.
   EXPECT_FALSE(Json("first_hint")["complete"].get<bool>());
+}
+
+TEST_F(CaptureAppTest, OverALiveCameraEachShotsOutcomeIsShown) {
+  // `capture` with the screen offscreen: a static synthetic camera, two shots
+  // taken with the Shoot key; the second is from the same spot and fails.
+  const std::string script = *root_ + "/live.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"wait": "preview"},
+    {"key": " "},
+    {"wait": "outcomes", "at_least": 1},
+    {"key": " "},
+    {"wait": "outcomes", "at_least": 2},
+    {"screenshot": "live.png"},
+    {"key": "f"}
+  ]})");
+  const RunResult r = viewsphere_test::RunViewsphere(
+      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20", "--session", *root_ + "/live_session",
+       "--no-colmap", "--script", script, "--screenshots", *root_ + "/live_shots"},
+      WithTimeout(300));
+  // Two shots from one spot make no model: the capture says so (and keeps both).
+  EXPECT_NE(r.exit_code, 0) << Describe(r);
+  EXPECT_NE(r.err.find("no model: fewer than two shots registered"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.out.find("1 screenshots; 2 shots saved in " + *root_ + "/live_session"), std::string::npos)
+      << Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(ReadText(*root_ + "/live_shots/live.json"));
+  ASSERT_EQ(j["shots"].size(), 2u);
+  EXPECT_EQ(j["shots"][1]["status"], "failed");
+  EXPECT_NE(j["shots"][1]["reason"].get<std::string>().find("same spot"), std::string::npos) << j["shots"][1];
+  const cv::Mat image = cv::imread(*root_ + "/live_shots/live.png");
+  ASSERT_FALSE(image.empty());
+  for (const nlohmann::json& shot : j["shots"]) {
+    const Eigen::AlignedBox2d tile = BoxOf(shot["tile"]);
+    const ShotStatus status = *ParseShotStatus(shot["status"].get<std::string>());
+    int border = 0, in_colour = 0;
+    for (int col = static_cast<int>(tile.min().x()) + 1; col < tile.max().x() - 1; ++col) {
+      ++border;
+      in_colour += Near(Rgb(image, col, static_cast<int>(tile.min().y()) + 1), StatusColor(status), 10);
+    }
+    EXPECT_GT(in_colour, 0.8 * border) << shot;
+  }
+  // No model to localize against: the banner is grey, not a would/would-not.
+  EXPECT_EQ(j["live"], nullptr);
+  const SessionSnapshot session = VerifySession(*root_ + "/live_session");
+  ASSERT_EQ(session.shots.size(), 2u);
+  EXPECT_EQ(session.shots[1].status, ShotStatus::kFailed);
 }
 
 TEST_F(CaptureAppTest, BadScriptsAreRefusedNamingTheFileAndStep) {

@@ -203,29 +203,30 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
     ImGui::Dummy(ImVec2(static_cast<float>(ico_w), static_cast<float>(ico_h)));
     layout_.icosahedron = LastItemBox();
   }
-  ImGui::PushTextWrapPos(static_cast<float>(width - 8));
+  // The words, in a box of their own above the buttons (long reasons scroll there).
+  const float button_w = static_cast<float>(panel_w - 16), button_h = 34.0f;
+  const float buttons_top = static_cast<float>(left_h - 4 * (button_h + 6));
+  const float text_top = ImGui::GetCursorScreenPos().y;
+  ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), text_top));
+  ImGui::BeginChild("panel_text", ImVec2(button_w, std::max(40.0f, buttons_top - text_top - 8.0f)), false);
+  ImGui::PushTextWrapPos(0.0f);
   int reachable = 0, covered = 0;
   for (const FaceCertainty& face : data.faces) {
     reachable += face.reachable ? 1 : 0;
     covered += face.reachable && face.certainty >= data.hint_options.certain_threshold ? 1 : 0;
   }
-  ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), ImGui::GetCursorScreenPos().y));
   ImGui::Text("coverage %d / %d faces", covered, reachable);
-  ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), ImGui::GetCursorScreenPos().y));
-  ImGui::ProgressBar(reachable > 0 ? static_cast<float>(covered) / reachable : 0.0f,
-                     ImVec2(static_cast<float>(panel_w - 16), 0));
-  ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), ImGui::GetCursorScreenPos().y + 4));
+  ImGui::ProgressBar(reachable > 0 ? static_cast<float>(covered) / reachable : 0.0f, ImVec2(-1.0f, 0));
   ImGui::TextWrapped("next: %s", data.hint.message.c_str());
   if (data.last_status) {
     const Eigen::Vector3i c = StatusColor(*data.last_status);
-    ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), ImGui::GetCursorScreenPos().y + 4));
     ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(c.x() / 255.f, c.y() / 255.f, c.z() / 255.f, 1.f));
     ImGui::TextWrapped("last shot: %s", data.last_message.c_str());
     ImGui::PopStyleColor();
   }
   ImGui::PopTextWrapPos();
-  const float button_w = static_cast<float>(panel_w - 16), button_h = 34.0f;
-  float button_y = static_cast<float>(left_h - 4 * (button_h + 6));
+  ImGui::EndChild();
+  float button_y = buttons_top;
   auto button = [&](const char* label, Eigen::AlignedBox2d* box) {
     ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(px), button_y));
     const bool pressed = ImGui::Button(label, ImVec2(button_w, button_h));

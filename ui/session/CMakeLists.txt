@@ -4,6 +4,7 @@
 # May include: capture/, recon/, guidance/, fixtures/. Never ui/cli/ or ui/gui/.
 add_library(viewsphere_ui_session STATIC
   session_loop.cc
+  live_capture.cc
   operator_run.cc)
 target_link_libraries(viewsphere_ui_session
   PUBLIC viewsphere_guidance viewsphere_recon viewsphere_fixtures viewsphere_capture)
