@@ -185,6 +185,17 @@ TEST_F(CaptureScreenTest, TheArrowOnTheImagePointsToTheHintsSide) {
   }
 }
 
+TEST_F(CaptureScreenTest, AMonoCamerasFrameIsShownToo) {
+  CaptureScreen screen = Screen();
+  CaptureScreenData data = Data(30.0, true);
+  data.preview = cv::Mat(480, 640, CV_8UC1, cv::Scalar(200));
+  StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+  const Eigen::Vector2d corner = screen.layout().preview.max() - Eigen::Vector2d(20, 20);
+  const cv::Vec3b p = frame->image.at<cv::Vec3b>(static_cast<int>(corner.y()), static_cast<int>(corner.x()));
+  EXPECT_EQ(p, cv::Vec3b(200, 200, 200));
+}
+
 TEST_F(CaptureScreenTest, TheBannerSaysWhetherAShotHereWouldRegister) {
   CaptureScreen screen = Screen();
   StatusOr<CaptureScreen::Frame> yes = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);

@@ -5,6 +5,8 @@
 #define GL_GLEXT_PROTOTYPES
 #include <GL/glcorearb.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "ui/gui/offscreen_target.h"
 
 namespace viewsphere {
@@ -59,8 +61,12 @@ Status ImGuiLayer::BeginFrame(int width, int height, const GuiInput& input) {
   return Status::Ok();
 }
 
-ImTextureID ImGuiLayer::Texture(const std::string& slot, const cv::Mat& bgr) {
-  VS_CHECK(bgr.type() == CV_8UC3);
+ImTextureID ImGuiLayer::Texture(const std::string& slot, const cv::Mat& image) {
+  // Mono cameras (Mono8) and BGRA frames are shown as BGR.
+  cv::Mat bgr = image;
+  if (image.type() == CV_8UC1) cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+  if (image.type() == CV_8UC4) cv::cvtColor(image, bgr, cv::COLOR_BGRA2BGR);
+  VS_CHECK_MSG(bgr.type() == CV_8UC3, "ImGuiLayer::Texture takes 8-bit grey, BGR or BGRA images");
   SlotTexture& texture = textures_[slot];
   if (!texture.id) glGenTextures(1, &texture.id);
   glBindTexture(GL_TEXTURE_2D, texture.id);

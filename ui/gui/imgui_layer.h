@@ -48,9 +48,9 @@ class ImGuiLayer {
   // Draws the frame offscreen; BGR image of the frame's size.
   StatusOr<cv::Mat> EndFrameToImage();
 
-  // A texture holding `bgr` (CV_8UC3) for ImGui::Image / draw lists during
-  // this frame; a slot's texture is reused and refilled each call.
-  ImTextureID Texture(const std::string& slot, const cv::Mat& bgr);
+  // A texture holding `image` (8-bit grey, BGR or BGRA) for ImGui::Image /
+  // draw lists during this frame; a slot's texture is reused and refilled.
+  ImTextureID Texture(const std::string& slot, const cv::Mat& image);
 
  private:
   ImGuiLayer() = default;
