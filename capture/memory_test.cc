@@ -31,6 +31,12 @@ BigBlock AllocateAndFree() {
 }
 
 TEST(MemoryTest, FreedShotBuffersStayInTheHeap) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // The sanitizers replace glibc's malloc (mallinfo2 reads zeros): what this
+  // measures does not exist in their builds. Only there; CI's check_skips
+  // fails on any skip it does not list.
+  GTEST_SKIP() << "measures glibc's allocator, which the sanitizer build replaces";
+#endif
   // glibc's default: a fresh 16 MB block is mapped on its own (and unmapped,
   // pages and all, when freed).
   EXPECT_GE(AllocateAndFree().mapped_while_held, kShotBuffer);

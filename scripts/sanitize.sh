@@ -11,7 +11,10 @@ shift || true
 case "$kind" in
   asan)
     export BUILD_DIR=build-asan
-    export CMAKE_ARGS="-DVIEWSPHERE_SANITIZE=ON ${CMAKE_ARGS:-}"
+    # -O3 with line tables only (-g1): stack traces keep file:line, and the
+    # build takes far less than -O2 -g on Eigen, Ceres and Open3D code.
+    export CXXFLAGS="${CXXFLAGS:--g1}"
+    export CMAKE_ARGS="-DVIEWSPHERE_SANITIZE=ON -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-}"
     scripts/setup.sh all
     export ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=0:detect_stack_use_after_return=1
     export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
