@@ -125,6 +125,18 @@ TEST_F(CaptureAppTest, TheArrowPointsToTheSideTheHintSays) {
   }
 }
 
+// The tests that run commands of their own: a scratch folder, no shared walk.
+class CaptureCommandTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = (fs::temp_directory_path() / ("vs_capture_cmd_" + std::to_string(::getpid()))).string();
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  std::string root_;
+};
+
 // A virtual X server of the test's own (xvfb-run's clean-up can fail after
 // the command and replace its exit status).
 class VirtualDisplay {
@@ -160,38 +172,38 @@ class VirtualDisplay {
   std::string display_;
 };
 
-TEST_F(CaptureAppTest, InAWindowTheScreenIsWhatTheWindowShows) {
+TEST_F(CaptureCommandTest, InAWindowTheScreenIsWhatTheWindowShows) {
   // A real GLFW window on a virtual X server; the screenshot is read back from the window.
   VirtualDisplay x;
   ASSERT_TRUE(x.Start()) << "Xvfb did not start (package xvfb)";
-  const std::string script = *root_ + "/window.json";
+  const std::string script = root_ + "/window.json";
   viewsphere_test::WriteBytes(script, R"({"steps": [
     {"wait": "shots", "at_least": 4, "moment": "before_move"},
     {"screenshot": "window.png"},
     {"key": "f"}
   ]})");
   const RunResult r = viewsphere_test::RunViewsphere(
-      {"demo", "--gui", "--session", *root_ + "/window_session", "--no-colmap", "--script", script, "--screenshots",
-       *root_ + "/window_shots"},
+      {"demo", "--gui", "--session", root_ + "/window_session", "--no-colmap", "--script", script, "--screenshots",
+       root_ + "/window_shots"},
       WithTimeout(300).Env("DISPLAY", x.display()));
   // Finished early by the script's f: the walk is saved, not complete (exit 1).
   EXPECT_EQ(r.exit_code, 1) << Describe(r);
   EXPECT_NE(r.out.find("demo: 4 shots"), std::string::npos) << Describe(r);
-  const nlohmann::json j = nlohmann::json::parse(ReadText(*root_ + "/window_shots/window.json"));
+  const nlohmann::json j = nlohmann::json::parse(ReadText(root_ + "/window_shots/window.json"));
   EXPECT_EQ(j["drawn_in"], "window");
-  ExpectArrowOnTheHintsSide(cv::imread(*root_ + "/window_shots/window.png"), j, "window");
-  EXPECT_EQ(VerifySession(*root_ + "/window_session").shots.size(), 4u);
-  EXPECT_TRUE(fs::exists(*root_ + "/window_session/model/images.bin"));
+  ExpectArrowOnTheHintsSide(cv::imread(root_ + "/window_shots/window.png"), j, "window");
+  EXPECT_EQ(VerifySession(root_ + "/window_session").shots.size(), 4u);
+  EXPECT_TRUE(fs::exists(root_ + "/window_session/model/images.bin"));
 }
 
-TEST_F(CaptureAppTest, WithoutADisplayTheWindowIsRefusedPointingToTheReport) {
-  const RunResult r = viewsphere_test::RunViewsphere({"demo", "--gui", "--session", *root_ + "/no_display"},
+TEST_F(CaptureCommandTest, WithoutADisplayTheWindowIsRefusedPointingToTheReport) {
+  const RunResult r = viewsphere_test::RunViewsphere({"demo", "--gui", "--session", root_ + "/no_display"},
                                                      WithTimeout(60).Env("DISPLAY", "").Env("WAYLAND_DISPLAY", ""));
   EXPECT_EQ(r.exit_code, 3) << Describe(r);
   EXPECT_NE(r.err.find("no display for the window: DISPLAY is not set"), std::string::npos) << Describe(r);
   EXPECT_NE(r.err.find("viewsphere report DIR"), std::string::npos) << Describe(r);
   EXPECT_NE(r.err.find("--screenshots DIR"), std::string::npos) << Describe(r);
-  EXPECT_FALSE(fs::exists(*root_ + "/no_display"));
+  EXPECT_FALSE(fs::exists(root_ + "/no_display"));
 }
 
 TEST_F(CaptureAppTest, TheIcosahedronHasTheLoopsCertainties) {
@@ -278,10 +290,10 @@ TEST_F(CaptureAppTest, TheCompleteSignalAppears) {
   EXPECT_FALSE(Json("first_hint")["complete"].get<bool>());
 }
 
-TEST_F(CaptureAppTest, OverALiveCameraEachShotsOutcomeIsShown) {
+TEST_F(CaptureCommandTest, OverALiveCameraEachShotsOutcomeIsShown) {
   // `capture` with the screen offscreen: a static synthetic camera, two shots
   // taken with the Shoot key; the second is from the same spot and fails.
-  const std::string script = *root_ + "/live.json";
+  const std::string script = root_ + "/live.json";
   viewsphere_test::WriteBytes(script, R"({"steps": [
     {"wait": "preview"},
     {"key": " "},
@@ -292,19 +304,19 @@ TEST_F(CaptureAppTest, OverALiveCameraEachShotsOutcomeIsShown) {
     {"key": "f"}
   ]})");
   const RunResult r = viewsphere_test::RunViewsphere(
-      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20", "--session", *root_ + "/live_session",
-       "--no-colmap", "--script", script, "--screenshots", *root_ + "/live_shots"},
+      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20", "--session", root_ + "/live_session",
+       "--no-colmap", "--script", script, "--screenshots", root_ + "/live_shots"},
       WithTimeout(300));
   // Two shots from one spot make no model: the capture says so (and keeps both).
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   EXPECT_NE(r.err.find("no model: fewer than two shots registered"), std::string::npos) << Describe(r);
-  EXPECT_NE(r.out.find("1 screenshots; 2 shots saved in " + *root_ + "/live_session"), std::string::npos)
+  EXPECT_NE(r.out.find("1 screenshots; 2 shots saved in " + root_ + "/live_session"), std::string::npos)
       << Describe(r);
-  const nlohmann::json j = nlohmann::json::parse(ReadText(*root_ + "/live_shots/live.json"));
+  const nlohmann::json j = nlohmann::json::parse(ReadText(root_ + "/live_shots/live.json"));
   ASSERT_EQ(j["shots"].size(), 2u);
   EXPECT_EQ(j["shots"][1]["status"], "failed");
   EXPECT_NE(j["shots"][1]["reason"].get<std::string>().find("same spot"), std::string::npos) << j["shots"][1];
-  const cv::Mat image = cv::imread(*root_ + "/live_shots/live.png");
+  const cv::Mat image = cv::imread(root_ + "/live_shots/live.png");
   ASSERT_FALSE(image.empty());
   for (const nlohmann::json& shot : j["shots"]) {
     const Eigen::AlignedBox2d tile = BoxOf(shot["tile"]);
@@ -318,33 +330,33 @@ TEST_F(CaptureAppTest, OverALiveCameraEachShotsOutcomeIsShown) {
   }
   // No model to localize against: the banner is grey, not a would/would-not.
   EXPECT_EQ(j["live"], nullptr);
-  const SessionSnapshot session = VerifySession(*root_ + "/live_session");
+  const SessionSnapshot session = VerifySession(root_ + "/live_session");
   ASSERT_EQ(session.shots.size(), 2u);
   EXPECT_EQ(session.shots[1].status, ShotStatus::kFailed);
 }
 
-TEST_F(CaptureAppTest, BadScriptsAreRefusedNamingTheFileAndStep) {
-  const std::string bad = *root_ + "/bad.json";
+TEST_F(CaptureCommandTest, BadScriptsAreRefusedNamingTheFileAndStep) {
+  const std::string bad = root_ + "/bad.json";
   viewsphere_test::WriteBytes(bad, R"({"steps": [{"wait": "model"}, {"wait": "sunrise"}]})");
   RunResult r = viewsphere_test::RunViewsphere(
-      {"demo", "--session", *root_ + "/bad_session", "--script", bad, "--screenshots", *root_ + "/bad_shots"},
+      {"demo", "--session", root_ + "/bad_session", "--script", bad, "--screenshots", root_ + "/bad_shots"},
       WithTimeout(60));
   EXPECT_EQ(r.exit_code, 4) << Describe(r);
   EXPECT_NE(r.err.find(bad + ": step 2: wait must be"), std::string::npos) << Describe(r);
-  EXPECT_FALSE(fs::exists(*root_ + "/bad_session"));
+  EXPECT_FALSE(fs::exists(root_ + "/bad_session"));
   // Screenshots without a folder.
   viewsphere_test::WriteBytes(bad, R"({"steps": [{"screenshot": "x.png"}]})");
-  r = viewsphere_test::RunViewsphere({"demo", "--session", *root_ + "/bad_session", "--script", bad},
+  r = viewsphere_test::RunViewsphere({"demo", "--session", root_ + "/bad_session", "--script", bad},
                                      WithTimeout(60));
   EXPECT_EQ(r.exit_code, 2) << Describe(r);
   EXPECT_NE(r.err.find("--screenshots"), std::string::npos) << Describe(r);
   // A wait that never comes fails the run, after the session is saved.
   viewsphere_test::WriteBytes(bad, R"({"steps": [{"wait": "shots", "at_least": 500}]})");
   r = viewsphere_test::RunViewsphere(
-      {"demo", "--session", *root_ + "/short", "--max-shots", "4", "--no-colmap", "--script", bad}, WithTimeout(300));
+      {"demo", "--session", root_ + "/short", "--max-shots", "4", "--no-colmap", "--script", bad}, WithTimeout(300));
   EXPECT_NE(r.exit_code, 0) << Describe(r);
   EXPECT_NE(r.err.find("GUI script step 1 (wait shots >= 500) never happened"), std::string::npos) << Describe(r);
-  EXPECT_EQ(VerifySession(*root_ + "/short").shots.size(), 4u);
+  EXPECT_EQ(VerifySession(root_ + "/short").shots.size(), 4u);
 }
 
 }  // namespace
