@@ -1,5 +1,10 @@
 #include "capture/durable_file.h"
 
+#include <filesystem>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
 #include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -253,5 +258,19 @@ SessionLock::~SessionLock() {
 }
 
 int SessionLock::Release() { return std::exchange(fd_, -1); }
+
+}  // namespace viewsphere
+
+namespace viewsphere {
+
+Status WriteImageDurably(const std::string& path, const cv::Mat& image, int jpeg_quality) {
+  std::vector<uchar> bytes;
+  const std::string ext = std::filesystem::path(path).extension().string();
+  std::vector<int> params;
+  if (ext == ".jpg" || ext == ".jpeg") params = {cv::IMWRITE_JPEG_QUALITY, jpeg_quality};
+  if (!cv::imencode(ext, image, bytes, params))
+    return Status(StatusCode::kInternal, path + ": the picture could not be encoded as " + ext);
+  return WriteFileDurably(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
 
 }  // namespace viewsphere

@@ -22,6 +22,8 @@
 #include <string>
 #include <string_view>
 
+#include <opencv2/core.hpp>
+
 #include "capture/status.h"
 
 namespace viewsphere {
@@ -52,6 +54,9 @@ Status WriteFileDurably(const std::string& path, const std::function<Status(cons
                         const DurableWriteHook& hook = {});
 // The same for bytes already in memory.
 Status WriteFileDurably(const std::string& path, std::string_view bytes, const DurableWriteHook& hook = {});
+// An image encoded by its extension (.png, .jpg at `jpeg_quality`) and written
+// as above; kInternal naming the path when it cannot be encoded.
+Status WriteImageDurably(const std::string& path, const cv::Mat& image, int jpeg_quality = 88);
 
 // Holds DIR/.lock (flock, O_NOFOLLOW) until destroyed. The lock file names
 // the holder's pid and command line ("4242\nviewsphere dense\n").

@@ -165,20 +165,15 @@ CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
     tile.status = shot.status;
     tile.reason = shot.reason;
     auto cached = thumbnails_.find(shot.id);
-    if (cached == thumbnails_.end()) {
-      cv::Mat image = cv::imread((fs::path(view.store->dir()) / shot.file).string(), cv::IMREAD_COLOR);
-      cv::Mat small;
-      if (!image.empty()) cv::resize(image, small, cv::Size(160, 160 * image.rows / std::max(1, image.cols)), 0, 0, cv::INTER_AREA);
-      cached = thumbnails_.emplace(shot.id, small).first;
-    }
+    if (cached == thumbnails_.end())
+      cached = thumbnails_.emplace(shot.id, LoadShotThumbnail(view.store->dir(), shot)).first;
     tile.thumbnail = cached->second;
     data.shots.push_back(tile);
   }
   if (!view.store->shots().empty()) {
     const ShotRecord& last = view.store->shots().back();
     data.last_status = last.status;
-    data.last_message = "shot " + std::to_string(last.id) + " " + ShotStatusName(last.status) +
-                        (last.reason.empty() ? "" : ": " + last.reason);
+    data.last_message = ShotOutcomeLine(last);
   }
   return data;
 }
@@ -264,12 +259,7 @@ Status CaptureGui::Done() const { return script_.Unfinished("before the walk end
 Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, const CaptureScreenLayout& layout,
                               const CaptureScreenData& data, const std::string& moment, bool in_window) {
   const fs::path png(path);
-  std::vector<uchar> bytes;
-  const std::string ext = png.extension().string();
-  if (!cv::imencode(ext, image, bytes, ext == ".jpg" ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, 85} : std::vector<int>{}))
-    return Status(StatusCode::kInternal, png.string() + ": the screenshot could not be encoded");
-  VS_RETURN_IF_ERROR(
-      WriteFileDurably(png.string(), std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size())));
+  VS_RETURN_IF_ERROR(WriteImageDurably(path, image, 85));
   nlohmann::json j;
   j["moment"] = moment;
   j["drawn_in"] = in_window ? "window" : "offscreen";

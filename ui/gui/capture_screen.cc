@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "ui/gui/figures.h"
@@ -21,16 +22,25 @@ Eigen::AlignedBox2d LastItemBox() {
   const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
   return Box(a.x, a.y, b.x, b.y);
 }
-Eigen::Vector3d DirectionOf(const SphericalPose& pose) {
-  const double az = pose.azimuth_deg * kPi / 180.0, el = pose.elevation_deg * kPi / 180.0;
-  return Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-}
 double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double c = a.normalized().dot(b.normalized());
   return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi;
 }
 
 }  // namespace
+
+cv::Mat LoadShotThumbnail(const std::string& session_dir, const ShotRecord& shot) {
+  const cv::Mat image = cv::imread(session_dir + "/" + shot.file, cv::IMREAD_COLOR);
+  cv::Mat small;
+  if (!image.empty())
+    cv::resize(image, small, cv::Size(160, 160 * image.rows / std::max(1, image.cols)), 0, 0, cv::INTER_AREA);
+  return small;
+}
+
+std::string ShotOutcomeLine(const ShotRecord& shot) {
+  return "shot " + std::to_string(shot.id) + " " + ShotStatusName(shot.status) +
+         (shot.reason.empty() ? "" : ": " + shot.reason);
+}
 
 Eigen::Vector3i ArrowColor() { return Eigen::Vector3i(255, 40, 200); }
 Eigen::Vector3i WouldRegisterColor() { return Eigen::Vector3i(40, 160, 60); }

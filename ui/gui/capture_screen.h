@@ -59,6 +59,11 @@ struct ShotTile {
   cv::Mat thumbnail;  // BGR; empty = not loaded
 };
 
+// The shot's thumbnail (160 px wide) from its file in the session; empty when unreadable.
+cv::Mat LoadShotThumbnail(const std::string& session_dir, const ShotRecord& shot);
+// "shot 7 failed: <reason>", as the screen says it.
+std::string ShotOutcomeLine(const ShotRecord& shot);
+
 struct CaptureScreenData {
   cv::Mat preview;  // the camera's latest frame, BGR
   std::optional<LivePose> live;

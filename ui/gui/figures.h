@@ -10,6 +10,7 @@
 
 #include "capture/geometry.h"
 #include "guidance/icosahedron.h"
+#include "guidance/object_frame.h"
 #include "ui/gui/scene.h"
 
 namespace open3d::geometry {
@@ -18,6 +19,11 @@ class TriangleMesh;
 }  // namespace open3d::geometry
 
 namespace viewsphere {
+
+// The unit direction of a spherical pose (object frame), for markers.
+inline Eigen::Vector3d DirectionOf(const SphericalPose& pose) {
+  return DirectionFromAngles(pose.azimuth_deg, pose.elevation_deg);
+}
 
 // Certainty in [0, 1] as a colour: red (0) through amber (0.5) to green (1),
 // so "still to visit" reads at a glance. Values outside are clamped.

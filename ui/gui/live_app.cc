@@ -34,13 +34,6 @@ struct Mailbox {
   bool finish = false;
 };
 
-cv::Mat Thumbnail(const std::string& path) {
-  cv::Mat image = cv::imread(path, cv::IMREAD_COLOR), small;
-  if (!image.empty())
-    cv::resize(image, small, cv::Size(160, 160 * image.rows / std::max(1, image.cols)), 0, 0, cv::INTER_AREA);
-  return small;
-}
-
 }  // namespace
 
 Status LiveScreensOptions::Check() const {
@@ -98,7 +91,7 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
     ShotTile tile;
     tile.id = shot.id;
     tile.status = shot.status;
-    tile.thumbnail = Thumbnail((fs::path(session_dir) / shot.file).string());
+    tile.thumbnail = LoadShotThumbnail(session_dir, shot);
     std::lock_guard<std::mutex> lock(box.mutex);
     box.tiles[shot.id] = tile;
   };
@@ -111,8 +104,7 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
     box.after = after;
     ++box.outcomes;
     box.last_status = shot.status;
-    box.last_message = "shot " + std::to_string(shot.id) + " " + ShotStatusName(shot.status) +
-                       (shot.reason.empty() ? "" : ": " + shot.reason);
+    box.last_message = ShotOutcomeLine(shot);
     if (!outcome.ok()) box.last_message += " (" + outcome.status().message() + ")";
     if (outcome.ok()) {
       // The next preview brings these too; the screen should not show the old hint meanwhile.

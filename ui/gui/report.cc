@@ -16,6 +16,7 @@
 
 #include "capture/durable_file.h"
 #include "capture/session_store.h"
+#include "capture/stats.h"
 #include "guidance/capture_loop.h"
 #include "recon/cloud/ply.h"
 #include "recon/sfm/session_model.h"
@@ -27,7 +28,6 @@ namespace viewsphere {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kPi = 3.14159265358979323846;
 
 std::string Html(std::string_view text) {
   const std::string utf8 = EscapeNonUtf8(text);
@@ -51,20 +51,6 @@ std::string Fixed(double value, int digits) {
   return buffer;
 }
 
-Status WriteImage(const fs::path& path, const cv::Mat& image) {
-  std::vector<uchar> bytes;
-  const std::string ext = path.extension().string();
-  std::vector<int> params;
-  if (ext == ".jpg") params = {cv::IMWRITE_JPEG_QUALITY, 88};
-  if (!cv::imencode(ext, image, bytes, params))
-    return Status(StatusCode::kInternal, path.string() + ": the picture could not be encoded");
-  return WriteFileDurably(path.string(), std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-}
-
-Eigen::Vector3d Direction(const SphericalPose& pose) {
-  const double az = pose.azimuth_deg * kPi / 180.0, el = pose.elevation_deg * kPi / 180.0;
-  return Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-}
 
 // The object frame the pictures of the model are drawn in: the session's
 // object volume when it has one, else guidance's frame.
@@ -73,13 +59,6 @@ struct DrawingFrame {
   Eigen::Matrix3d world_from_frame = Eigen::Matrix3d::Identity();
   double object_radius = 1.0;  // model units
 };
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 // The surface the model pictures show, best first.
 struct ModelSurface {
@@ -224,7 +203,7 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
                   const SceneRenderOptions& render) -> Status {
     StatusOr<cv::Mat> image = (*renderer)->Render(scene, view, render);
     VS_RETURN_IF_ERROR(image.status());
-    VS_RETURN_IF_ERROR(WriteImage(session / file, *image));
+    VS_RETURN_IF_ERROR(WriteImageDurably((session / file).string(), *image));
     result.figures.push_back({file, title, view});
     say("drew " + file);
     return Status::Ok();
@@ -273,8 +252,8 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
     IcosahedronFigure figure;
     figure.faces = result.coverage.faces;
     if (result.coverage.current >= 0 && result.coverage.current < static_cast<int>(result.coverage.shots.size()))
-      figure.camera_direction = Direction(result.coverage.shots[result.coverage.current].pose);
-    if (result.coverage.hint.has_target) figure.target_direction = Direction(result.coverage.hint.target);
+      figure.camera_direction = DirectionOf(result.coverage.shots[result.coverage.current].pose);
+    if (result.coverage.hint.has_target) figure.target_direction = DirectionOf(result.coverage.hint.target);
     const Scene scene = IcosahedronScene(icosahedron, figure);
     for (const auto& [file, azimuth] : {std::pair<std::string, double>{"report/coverage_front.png", 30.0},
                                         std::pair<std::string, double>{"report/coverage_back.png", 210.0}})
@@ -307,7 +286,7 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
       distances.push_back((CameraCenter(image.cam_from_world) - frame.center).norm());
     }
     const double ring_radius = std::max(*std::max_element(distances.begin(), distances.end()), 1e-9);
-    Scene scene = CamerasScene(points, colors, cameras, 0.12 * Median(distances));
+    Scene scene = CamerasScene(points, colors, cameras, 0.12 * Quantile(distances, 0.5));
     scene.point_size_px = 2.0f;
     VS_RETURN_IF_ERROR(draw("report/cameras_side.png", "cameras and sparse points, from the side", scene,
                             ViewCamera::Orbit(frame.center, 1.05 * ring_radius, frame.world_from_frame, -60.0, 25.0,
@@ -344,7 +323,7 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
       cv::Mat small;
       cv::resize(image, small, cv::Size(), std::min(1.0, scale), std::min(1.0, scale), cv::INTER_AREA);
       thumbnail = "report/shots/" + std::to_string(shot.id) + ".jpg";
-      VS_RETURN_IF_ERROR(WriteImage(session / thumbnail, small));
+      VS_RETURN_IF_ERROR(WriteImageDurably((session / thumbnail).string(), small));
     }
     shots_html << "<tr><td>" << shot.id << "</td><td>"
                << (thumbnail.empty() ? "(unreadable)" : "<img src=\"" + thumbnail + "\">") << "</td><td>"
