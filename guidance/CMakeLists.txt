@@ -11,6 +11,7 @@ add_library(viewsphere_guidance STATIC
   pair_selection.cc
   guidance.cc
   auto_shoot.cc
+  live_feedback.cc
   capture_loop.cc
   shot_worker.cc
 )
@@ -27,6 +28,12 @@ viewsphere_add_test(guidance_test
     pair_selection_test.cc
     guidance_test.cc
     auto_shoot_test.cc
+  LIBS viewsphere_guidance
+  TIMEOUT 60)
+
+# The capture screen's live feedback on synthesized frames and poses (fast).
+viewsphere_add_test(live_feedback_test
+  SOURCES live_feedback_test.cc
   LIBS viewsphere_guidance
   TIMEOUT 60)
 

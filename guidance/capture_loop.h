@@ -116,6 +116,7 @@ struct LoopSnapshot {
   int num_registered = 0;
   bool complete = false;  // CaptureLoop::Complete()
   bool finished = false;  // CaptureLoop::Finished()
+  CameraIntrinsics camera;  // the engine's intrinsics now, once it has a model (the screen projects with them)
 };
 
 class CaptureLoop {
@@ -144,7 +145,11 @@ class CaptureLoop {
   bool Finished() const { return report_.hint.kind == HintKind::kComplete; }
   int NumRegistered() const { return sfm_.NumRegistered(); }
   // A copy of the above, for another thread.
-  LoopSnapshot Snapshot() const { return {report_, NumRegistered(), Complete(), Finished()}; }
+  LoopSnapshot Snapshot() const {
+    // The engine has no camera before its first shot (and no model without it).
+    return {report_, NumRegistered(), Complete(), Finished(),
+            sfm_.HasModel() ? sfm_.Intrinsics().current : CameraIntrinsics()};
+  }
   int NumShots() const { return static_cast<int>(shots_.size()); }
   const IncrementalSfm& sfm() const { return sfm_; }
   const GuidanceState& guidance_state() const { return state_; }

@@ -331,4 +331,29 @@ StatusOr<CleanupResult> AutomaticCleanup(const PointCloud& cloud, const ObjectVo
   return result;
 }
 
+StatusOr<Eigen::Vector4d> SnapPlaneToCloud(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector4d& seed_plane,
+                                           double band, double inlier_distance, const ObjectVolume* volume, int seed) {
+  const Eigen::Vector4d unit = seed_plane / seed_plane.head<3>().norm();
+  PointCloud candidates;
+  for (const Eigen::Vector3d& x : points) {
+    if (std::abs(PlaneDistance(unit, x)) > band) continue;
+    if (volume != nullptr) {
+      const Eigen::Vector3d local = volume->ToObject(x);
+      if ((local.head<2>().array() >= volume->box_min.head<2>().array()).all() &&
+          (local.head<2>().array() <= volume->box_max.head<2>().array()).all())
+        continue;
+    }
+    candidates.points_.push_back(x);
+  }
+  if (candidates.points_.size() < 10)
+    return Status(StatusCode::kFailedPrecondition, "only " + std::to_string(candidates.points_.size()) +
+                                                       " points lie near the plane: pick three points on a surface");
+  open3d::utility::random::Seed(seed);
+  const auto [model, inliers] = candidates.SegmentPlane(inlier_distance, 3, 200);
+  if (inliers.size() < 3) return Status(StatusCode::kFailedPrecondition, "no plane found near the picked points");
+  Eigen::Vector4d plane = FitPlane(candidates, inliers);
+  if (plane.head<3>().dot(unit.head<3>()) < 0.0) plane = -plane;
+  return plane;
+}
+
 }  // namespace viewsphere

@@ -97,6 +97,17 @@ StatusOr<CleanupResult> AutomaticCleanup(const open3d::geometry::PointCloud& clo
 
 // Median nearest-neighbour distance (Open3D KD-tree), on at most `max_samples`
 // points spread evenly over the cloud; 0 for fewer than 2 points.
+// The plane of the surface at a seed plane (the GUI's three clicked points):
+// RANSAC (Open3D's SegmentPlane, seeded) among the points within `band` of
+// `seed_plane`, inliers within `inlier_distance`, then least squares on the
+// inliers. With a volume, points over the object's footprint are left out
+// (its lower walls, denser than the table, would outvote it). The normal
+// keeps the seed's side. kFailedPrecondition when fewer than 10 points are in
+// the band.
+StatusOr<Eigen::Vector4d> SnapPlaneToCloud(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector4d& seed_plane,
+                                           double band, double inlier_distance, const ObjectVolume* volume,
+                                           int seed = 1);
+
 double MedianPointSpacing(const open3d::geometry::PointCloud& cloud, size_t max_samples = 20000);
 
 }  // namespace viewsphere

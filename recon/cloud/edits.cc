@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -43,33 +44,47 @@ bool InsidePolygon(const std::vector<Eigen::Vector2d>& polygon, const Eigen::Vec
 
 StatusOr<std::vector<size_t>> SelectPolygon(const PolygonEdit& edit, const PointCloud& cloud,
                                             const std::vector<size_t>& candidates, const EditContext& context) {
-  if (context.model == nullptr) {
-    return Status(StatusCode::kFailedPrecondition,
-                  "a polygon edit needs the session's model (SESSION/model) to project the points");
+  // Projects a point to pixels; nullopt behind the camera.
+  std::function<std::optional<Eigen::Vector2d>(const Eigen::Vector3d&)> project;
+  if (edit.view) {
+    const PolygonView view = *edit.view;
+    project = [view](const Eigen::Vector3d& x) -> std::optional<Eigen::Vector2d> {
+      const Eigen::Vector3d x_cam = view.cam_from_model * x;
+      if (x_cam.z() <= 0.0) return std::nullopt;
+      return Eigen::Vector2d(view.focal_px * x_cam.head<2>() / x_cam.z() + view.principal_px);
+    };
+  } else {
+    if (context.model == nullptr) {
+      return Status(StatusCode::kFailedPrecondition,
+                    "a polygon edit needs the session's model (SESSION/model) to project the points");
+    }
+    const ModelImage* image = context.model->FindImageByName(edit.image_name);
+    if (image == nullptr) {
+      return Status(StatusCode::kNotFound, "polygon edit: the model has no image named '" + edit.image_name +
+                                               "'; use a model image name such as '" +
+                                               (context.model->images.empty()
+                                                    ? std::string("0001.jpg")
+                                                    : context.model->images.begin()->second.name) +
+                                               "'");
+    }
+    const auto camera = context.model->cameras.find(image->camera_id);
+    if (camera == context.model->cameras.end()) {
+      return Status(StatusCode::kCorrupt, "the model's image " + edit.image_name + " has no camera");
+    }
+    VS_RETURN_IF_ERROR(CheckSfmCamera(camera->second.intrinsics));
+    const SfmCameraModel model = *SfmCameraModelFromName(camera->second.intrinsics.model);
+    const std::vector<double> params = camera->second.intrinsics.params;
+    const Rigid3d cam_from_world = image->cam_from_world;
+    project = [model, params, cam_from_world](const Eigen::Vector3d& x) -> std::optional<Eigen::Vector2d> {
+      const Eigen::Vector3d x_cam = cam_from_world * x;
+      if (x_cam.z() <= 0.0) return std::nullopt;
+      return SfmProject(model, params, x_cam.head<2>() / x_cam.z());
+    };
   }
-  const ModelImage* image = context.model->FindImageByName(edit.image_name);
-  if (image == nullptr) {
-    return Status(StatusCode::kNotFound, "polygon edit: the model has no image named '" + edit.image_name +
-                                             "'; use a model image name such as '" +
-                                             (context.model->images.empty() ? std::string("0001.jpg")
-                                                                            : context.model->images.begin()->second.name) +
-                                             "'");
-  }
-  const auto camera = context.model->cameras.find(image->camera_id);
-  if (camera == context.model->cameras.end()) {
-    return Status(StatusCode::kCorrupt, "the model's image " + edit.image_name + " has no camera");
-  }
-  VS_RETURN_IF_ERROR(CheckSfmCamera(camera->second.intrinsics));
-  const SfmCameraModel model = *SfmCameraModelFromName(camera->second.intrinsics.model);
-  const std::vector<double>& params = camera->second.intrinsics.params;
   std::vector<size_t> removed;
   for (size_t index : candidates) {
-    const Eigen::Vector3d x_cam = image->cam_from_world * cloud.points_[index];
-    bool inside = false;
-    if (x_cam.z() > 0.0) {
-      const Eigen::Vector2d pixel = SfmProject(model, params, x_cam.head<2>() / x_cam.z());
-      inside = InsidePolygon(edit.polygon_px, pixel);
-    }
+    const std::optional<Eigen::Vector2d> pixel = project(cloud.points_[index]);
+    const bool inside = pixel && InsidePolygon(edit.polygon_px, *pixel);
     if (inside != edit.keep_inside) removed.push_back(index);
   }
   return removed;
@@ -136,9 +151,17 @@ json EditToJson(const CloudEdit& edit) {
           [](const PolygonEdit& e) {
             json polygon = json::array();
             for (const Eigen::Vector2d& p : e.polygon_px) polygon.push_back({p.x(), p.y()});
-            return json{{"op", e.keep_inside ? "keep_polygon" : "delete_polygon"},
-                        {"image", e.image_name},
-                        {"polygon_px", polygon}};
+            json out{{"op", e.keep_inside ? "keep_polygon" : "delete_polygon"}, {"polygon_px", polygon}};
+            if (e.view) {
+              const Eigen::Quaterniond& q = e.view->cam_from_model.rotation;
+              out["view"] = json{{"cam_from_model", {{"rotation_wxyz", {q.w(), q.x(), q.y(), q.z()}},
+                                                     {"translation", Vec(e.view->cam_from_model.translation)}}},
+                                 {"focal_px", e.view->focal_px},
+                                 {"principal_px", Vec(e.view->principal_px)}};
+            } else {
+              out["image"] = e.image_name;
+            }
+            return out;
           },
           [](const DeleteBoxEdit& e) {
             const Eigen::Quaterniond q = e.rotation;
@@ -270,7 +293,29 @@ StatusOr<CloudEdit> ParseEdit(const json& object, const std::string& where) {
   } else if (op == "delete_polygon" || op == "keep_polygon") {
     PolygonEdit e;
     e.keep_inside = op == "keep_polygon";
-    VS_RETURN_IF_ERROR(r.String("image", &e.image_name));
+    if (r.Has("view") == r.Has("image"))
+      return r.Error("image", "give exactly one of \"image\" (a model image's camera) and \"view\" (a pinhole view)");
+    if (r.Has("image")) {
+      VS_RETURN_IF_ERROR(r.String("image", &e.image_name));
+    } else {
+      const json& view = r.at("view");
+      if (!view.is_object()) return r.Error("view", "expected {\"cam_from_model\", \"focal_px\", \"principal_px\"}");
+      const FieldReader v(view, r.where() + ".view");
+      if (!v.Has("cam_from_model") || !v.at("cam_from_model").is_object())
+        return v.Error("cam_from_model", "missing ({\"rotation_wxyz\", \"translation\"})");
+      const FieldReader pose(v.at("cam_from_model"), v.where() + ".cam_from_model");
+      Eigen::VectorXd rotation, translation, principal;
+      VS_RETURN_IF_ERROR(pose.Vector("rotation_wxyz", 4, &rotation));
+      VS_RETURN_IF_ERROR(pose.Vector("translation", 3, &translation));
+      if (rotation.norm() < 1e-12) return pose.Error("rotation_wxyz", "zero quaternion");
+      PolygonView polygon_view;
+      polygon_view.cam_from_model =
+          Rigid3d(Eigen::Quaterniond(rotation[0], rotation[1], rotation[2], rotation[3]), translation);
+      VS_RETURN_IF_ERROR(v.Number("focal_px", &polygon_view.focal_px));
+      VS_RETURN_IF_ERROR(v.Vector("principal_px", 2, &principal));
+      polygon_view.principal_px = principal;
+      e.view = polygon_view;
+    }
     if (!r.Has("polygon_px") || !r.at("polygon_px").is_array())
       return r.Error("polygon_px", "missing (an array of [u, v] pixel pairs)");
     const json& polygon = r.at("polygon_px");
@@ -320,8 +365,23 @@ Status DeletePlaneEdit::Check() const {
   return Status::Ok();
 }
 
+Status PolygonView::Check() const {
+  if (!cam_from_model.rotation.coeffs().allFinite() || !cam_from_model.translation.allFinite())
+    return Status(StatusCode::kInvalidArgument, "polygon view: pose not finite");
+  if (!(focal_px > 0.0) || !std::isfinite(focal_px))
+    return Status(StatusCode::kInvalidArgument, "polygon view: focal_px must be > 0");
+  if (!principal_px.allFinite()) return Status(StatusCode::kInvalidArgument, "polygon view: principal point not finite");
+  return Status::Ok();
+}
+
 Status PolygonEdit::Check() const {
-  if (image_name.empty()) return Status(StatusCode::kInvalidArgument, "polygon edit: image name is empty");
+  if (view) {
+    if (!image_name.empty())
+      return Status(StatusCode::kInvalidArgument, "polygon edit: give a model image or a view, not both");
+    VS_RETURN_IF_ERROR(view->Check());
+  } else if (image_name.empty()) {
+    return Status(StatusCode::kInvalidArgument, "polygon edit: image name is empty");
+  }
   if (polygon_px.size() < 3)
     return Status(StatusCode::kInvalidArgument, "polygon edit: polygon_px needs at least 3 vertices, has " +
                                                     std::to_string(polygon_px.size()));

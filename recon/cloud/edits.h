@@ -9,8 +9,9 @@
 //   automatic         the automatic cleanup (recon/cloud/cleanup.h)
 //
 // A polygon selects through the whole depth (like a lasso in MeshLab): it
-// uses the view's camera from the session's SparseModel, with its
-// distortion, and pixel coordinates in COLMAP's convention (the image's
+// uses the camera of a model image from the session's SparseModel, with its
+// distortion, or a free pinhole view (the GUI's viewer, where the lasso is
+// drawn), and pixel coordinates in COLMAP's convention (the image's
 // top-left corner is (0, 0), the centre of the first pixel (0.5, 0.5)).
 //
 // CloudEditor keeps the input cloud and an edit stack (apply / undo / redo);
@@ -29,6 +30,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "capture/geometry.h"
 #include "capture/status.h"
 #include "recon/cloud/cleanup.h"
 #include "recon/sfm/colmap_model.h"
@@ -50,9 +52,20 @@ struct DeletePlaneEdit {
   Status Check() const;
 };
 
+// A distortion-free pinhole camera in model coordinates: the view a polygon
+// was drawn in when it was not a model image (the GUI's viewer).
+struct PolygonView {
+  Rigid3d cam_from_model;
+  double focal_px = 1.0;  // square pixels
+  Eigen::Vector2d principal_px = Eigen::Vector2d::Zero();
+  Status Check() const;
+};
+
 struct PolygonEdit {
-  // Model image whose camera projects the points ("0001.jpg").
+  // Model image whose camera projects the points ("0001.jpg"); empty when
+  // `view` is given (exactly one of the two).
   std::string image_name;
+  std::optional<PolygonView> view;
   // Polygon vertices in that image, pixels (COLMAP convention); >= 3, any winding.
   std::vector<Eigen::Vector2d> polygon_px;
   // false: delete the points inside; true: keep only those inside.

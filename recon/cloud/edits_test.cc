@@ -242,6 +242,55 @@ TEST(CloudEditor, UndoRestoresExactlyAndRedoReapplies) {
   EXPECT_EQ(editor.Edits().size(), 1u);
 }
 
+// The GUI's lasso is drawn in its own pinhole view: the same camera given as
+// a view selects exactly what the model image's camera selects, and the view
+// round-trips through the edit list.
+TEST(PolygonEdit, AViewCameraSelectsWhatTheSameModelCameraSelects) {
+  const Rigid3d cam_from_world = LookAt(Eigen::Vector3d(2, -1, 1.5), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d::UnitZ());
+  const SparseModel model = OneCameraModel(cam_from_world);
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 6000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+  auto cloud = CloudOf(points);
+  EditContext context;
+  context.model = &model;
+  PolygonEdit by_image;
+  by_image.image_name = "0001.jpg";
+  by_image.polygon_px = {{120, 90}, {520, 110}, {470, 400}, {200, 360}};
+  PolygonEdit by_view = by_image;
+  by_view.image_name.clear();
+  by_view.view = PolygonView{cam_from_world, 500.0, Eigen::Vector2d(320.0, 240.0)};
+  for (bool keep : {false, true}) {
+    by_image.keep_inside = by_view.keep_inside = keep;
+    CloudEditor a(cloud), b(cloud);
+    ASSERT_TRUE(a.Apply(by_image, context).ok());
+    // A view needs no model.
+    ASSERT_TRUE(b.Apply(by_view, EditContext()).ok());
+    EXPECT_EQ(a.KeptIndices(), b.KeptIndices());
+    EXPECT_GT(a.num_points(), 300u);
+    EXPECT_LT(a.num_points(), 5700u);
+  }
+  const std::string json = EditListToJson({by_view});
+  auto parsed = ParseEditList(json, "edits.json");
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(EditListToJson(*parsed), json);
+  CloudEditor replay(cloud), direct(cloud);
+  ASSERT_TRUE(replay.Apply(parsed->front(), EditContext()).ok());
+  ASSERT_TRUE(direct.Apply(by_view, EditContext()).ok());
+  EXPECT_EQ(replay.KeptIndices(), direct.KeptIndices());
+
+  auto both = ParseEditList(R"({"edits": [{"op": "delete_polygon", "image": "a.jpg", "view": {},
+      "polygon_px": [[0, 0], [1, 0], [1, 1]]}]})", "e.json");
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.status().message().find("exactly one"), std::string::npos) << both.status().message();
+  auto bad_focal = ParseEditList(R"({"edits": [{"op": "delete_polygon", "view": {"cam_from_model":
+      {"rotation_wxyz": [1, 0, 0, 0], "translation": [0, 0, 0]}, "focal_px": -3, "principal_px": [1, 1]},
+      "polygon_px": [[0, 0], [1, 0], [1, 1]]}]})", "e.json");
+  ASSERT_FALSE(bad_focal.ok());
+  EXPECT_NE(bad_focal.status().message().find("focal_px"), std::string::npos) << bad_focal.status().message();
+}
+
 TEST(EditList, JsonRoundTripsAndReplaysToTheSameCloud) {
   const Rigid3d cam_from_world = LookAt(Eigen::Vector3d(0, -3, 1), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d::UnitZ());
   const SparseModel model = OneCameraModel(cam_from_world);

@@ -296,7 +296,7 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
   ColmapRunResult result;
   result.argv.push_back(*binary);
   result.argv.insert(result.argv.end(), args.begin(), args.end());
-  const std::string command = "colmap " + args[0];
+  const std::string command = options_.program_name + " " + args[0];
   const std::string command_line = CommandLineText(result.argv);
 
   std::ofstream log;
@@ -410,9 +410,10 @@ StatusOr<ColmapRunResult> ColmapRunner::Run(const std::vector<std::string>& args
         // The leader is a zombie, so its group id is still reserved: stop
         // anything it left behind.
         ::kill(-pid, SIGKILL);
-      } else if (!timed_out && !cancelled && (now >= deadline || g_cancel.load() != 0)) {
+      } else if (const bool asked = options_.cancel_requested && options_.cancel_requested();
+                 !timed_out && !cancelled && (now >= deadline || g_cancel.load() != 0 || asked)) {
         if (now >= deadline) timed_out = true;
-        else cancelled = g_cancel.load();
+        else cancelled = g_cancel.load() != 0 ? g_cancel.load() : kCancelRequested;
         ::kill(-pid, SIGTERM);
         kill_at = now + options_.kill_grace;
       } else if ((timed_out || cancelled) && !killed && now >= kill_at) {

@@ -49,6 +49,12 @@ struct ColmapRunnerOptions {
   uint64_t max_log_bytes = uint64_t{64} << 20;
   // Called with every output line as it arrives (progress); may be empty.
   std::function<void(const std::string& line)> on_line;
+  // Polled while the call runs (every ~50 ms); true stops this call like
+  // CancelColmapRuns() stops every call (kCancelled). May be empty.
+  std::function<bool()> cancel_requested;
+  // How messages name the program ("colmap mapper failed ..."); the runner
+  // also runs viewsphere's own steps as children for the window.
+  std::string program_name = "colmap";
 
   Status Check() const;
 };

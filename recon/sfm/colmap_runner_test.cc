@@ -359,6 +359,44 @@ TEST_F(FakeColmapTest, CancelAndStopSignalsEndTheCallPromptly) {
 
 // colmap dies with the process that started it, even when that one is
 // SIGKILLed (no handler runs): the child has PR_SET_PDEATHSIG.
+// The GUI's Cancel stops its own call only: a cancel_requested that turns
+// true ends that call (kCancelled, the process gone) and the next call runs.
+TEST_F(FakeColmapTest, ACallsOwnCancelStopsThatCallOnly) {
+  const std::string pid_file = dir_ + "/colmap.pid";
+  WriteFakeColmap("echo $$ > " + pid_file + "\necho mapping\nexec sleep 30");
+  std::atomic<bool> cancel{false};
+  ColmapRunnerOptions options = Options();
+  options.timeout = std::chrono::seconds(10);
+  options.cancel_requested = [&cancel] { return cancel.load(); };
+  ColmapRunner runner(options);
+  std::thread stopper([&] {
+    WaitForPidFile(pid_file);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    cancel = true;
+  });
+  const auto start = std::chrono::steady_clock::now();
+  StatusOr<ColmapRunResult> result = runner.Run({"mapper", "--database_path", "db.db"});
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  stopper.join();
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kCancelled) << result.status().ToString();
+  EXPECT_NE(result.status().message().find("the run was cancelled"), std::string::npos) << result.status().message();
+  EXPECT_LT(elapsed, 4.0);
+  const pid_t child = WaitForPidFile(pid_file);
+  bool gone = false;
+  for (int i = 0; i < 100 && !gone; ++i) {
+    gone = GoneOrZombie(child);
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(gone) << "colmap " << child << " survived the cancel";
+  if (!gone) ::kill(child, SIGKILL);
+
+  WriteFakeColmap("echo done");
+  cancel = false;
+  StatusOr<ColmapRunResult> next = runner.Run({"mapper"});
+  EXPECT_TRUE(next.ok()) << next.status().ToString();
+}
+
 TEST_F(FakeColmapTest, ColmapDiesWithAKilledParent) {
   const std::string pid_file = dir_ + "/colmap.pid";
   WriteFakeColmap("echo $$ > " + pid_file + "\nexec sleep 30");

@@ -18,10 +18,12 @@ add_executable(viewsphere
   cmd_measure.cc
   cmd_export.cc
   cmd_report.cc
+  cmd_gui.cc
   bench/cmd_bench.cc
   bench/guidance_bench.cc
   bench/gui_bench.cc)
-target_link_libraries(viewsphere PRIVATE viewsphere_ui_gui viewsphere_ui_session CLI11::CLI11)
+target_link_libraries(viewsphere PRIVATE viewsphere_ui_gui viewsphere_ui_session viewsphere_fixtures_session Open3D::Open3D
+  CLI11::CLI11)
 # build/viewsphere, where the README and scripts expect it.
 set_target_properties(viewsphere PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 

@@ -60,44 +60,6 @@ int RunLoop(CommandContext* context, const LiveCaptureOptions& run) {
   return 0;
 }
 
-// `capture --gui` / `--screenshots`: the capture screen over the live loop.
-int RunScreens(CommandContext* context, const LiveCaptureOptions& run, LiveScreensOptions screens, bool window,
-               const std::string& script) {
-  if (!script.empty()) {
-    StatusOr<std::vector<GuiScriptStep>> steps = ReadGuiScript(script);
-    if (!steps.ok()) return ReportError(steps.status());
-    screens.script = std::move(*steps);
-  }
-  screens.auto_shoot = run.auto_trigger;
-  if (Status check = screens.Check(); !check.ok()) return ReportError(check);
-  std::unique_ptr<GlfwWindow> opened;
-  std::unique_ptr<GlContext> headless;
-  if (window) {
-    StatusOr<std::unique_ptr<GlfwWindow>> made =
-        GlfwWindow::Open(screens.width, screens.height, "viewsphere capture: " + run.record.session_dir);
-    if (!made.ok()) return ReportError(made.status());
-    opened = std::move(*made);
-  } else {
-    StatusOr<std::unique_ptr<GlContext>> made = CreateHeadlessGlContext();
-    if (!made.ok()) return ReportError(made.status());
-    headless = std::move(*made);
-  }
-  StopSignals signals;
-  StatusOr<LiveScreensResult> result = RunLiveScreens(run, context->registry, screens, std::move(opened),
-                                                      std::move(headless), [] { return StopSignals::Requested(); });
-  if (!result.ok()) return ReportError(result.status());
-  const RecordSummary& summary = result->capture.summary;
-  std::printf("screens: %d drawn, %d screenshots; %d shots saved in %s\n", result->frames_drawn,
-              result->screenshots_written, summary.session_shots, run.record.session_dir.c_str());
-  if (!result->capture.started) {
-    if (!summary.status.ok()) return ReportError(summary.status);
-    return ReportError(Status(StatusCode::kNotFound, run.record.camera_uri + " gave no shot; nothing to reconstruct"));
-  }
-  if (!summary.status.ok()) return ReportError(summary.status);
-  if (!result->script.ok()) return ReportError(result->script);
-  return 0;
-}
-
 // A replay without the gate: every file is a shot.
 void DisableQualityGate(QualityGateOptions* quality) {
   quality->min_relative_sharpness = 0.0;
@@ -246,7 +208,7 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
       context->exit_code = RunLoop(context, capture);
       return;
     }
-    context->exit_code = RunScreens(context, capture, *screens, *window, *script);
+    context->exit_code = RunCaptureScreens(context, capture, *screens, *window, *script);
   });
 }
 
@@ -321,6 +283,43 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
     if (status.ok()) status = closed;
     context->exit_code = status.ok() ? 0 : ReportError(status);
   });
+}
+
+int RunCaptureScreens(CommandContext* context, const LiveCaptureOptions& run, LiveScreensOptions screens, bool window,
+                      const std::string& script) {
+  if (!script.empty()) {
+    StatusOr<std::vector<GuiScriptStep>> steps = ReadGuiScript(script);
+    if (!steps.ok()) return ReportError(steps.status());
+    screens.script = std::move(*steps);
+  }
+  screens.auto_shoot = run.auto_trigger;
+  if (Status check = screens.Check(); !check.ok()) return ReportError(check);
+  std::unique_ptr<GlfwWindow> opened;
+  std::unique_ptr<GlContext> headless;
+  if (window) {
+    StatusOr<std::unique_ptr<GlfwWindow>> made =
+        GlfwWindow::Open(screens.width, screens.height, "viewsphere capture: " + run.record.session_dir);
+    if (!made.ok()) return ReportError(made.status());
+    opened = std::move(*made);
+  } else {
+    StatusOr<std::unique_ptr<GlContext>> made = CreateHeadlessGlContext();
+    if (!made.ok()) return ReportError(made.status());
+    headless = std::move(*made);
+  }
+  StopSignals signals;
+  StatusOr<LiveScreensResult> result = RunLiveScreens(run, context->registry, screens, std::move(opened),
+                                                      std::move(headless), [] { return StopSignals::Requested(); });
+  if (!result.ok()) return ReportError(result.status());
+  const RecordSummary& summary = result->capture.summary;
+  std::printf("screens: %d drawn, %d screenshots; %d shots saved in %s\n", result->frames_drawn,
+              result->screenshots_written, summary.session_shots, run.record.session_dir.c_str());
+  if (!result->capture.started) {
+    if (!summary.status.ok()) return ReportError(summary.status);
+    return ReportError(Status(StatusCode::kNotFound, run.record.camera_uri + " gave no shot; nothing to reconstruct"));
+  }
+  if (!summary.status.ok()) return ReportError(summary.status);
+  if (!result->script.ok()) return ReportError(result->script);
+  return 0;
 }
 
 }  // namespace viewsphere

@@ -7,6 +7,8 @@
 
 #include "capture/durable_file.h"
 #include "capture/source_registry.h"
+#include "ui/gui/live_app.h"
+#include "ui/session/live_capture.h"
 #include "ui/session/session_loop.h"
 
 namespace viewsphere {
@@ -32,6 +34,12 @@ void AddHullCommand(CLI::App* app, CommandContext* context);
 void AddMeasureCommand(CLI::App* app, CommandContext* context);
 void AddExportCommand(CLI::App* app, CommandContext* context);
 void AddReportCommand(CLI::App* app, CommandContext* context);
+void AddGuiCommand(CLI::App* app, CommandContext* context);
+
+// The capture screen over the live loop (`capture --gui` / `--screenshots`,
+// `gui --camera`; cmd_loop.cc): in a window, or offscreen with a script.
+int RunCaptureScreens(CommandContext* context, const LiveCaptureOptions& run, LiveScreensOptions screens, bool window,
+                      const std::string& script);
 
 // `viewsphere resume` of a demo session (cmd_demo.cc).
 int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);

@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
     AddMeasureCommand(&app, &context);
     AddExportCommand(&app, &context);
     AddReportCommand(&app, &context);
+    AddGuiCommand(&app, &context);
     CLI11_PARSE(app, argc, argv);
     return context.exit_code;
   });

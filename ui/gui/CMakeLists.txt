@@ -14,7 +14,10 @@ add_library(viewsphere_ui_gui STATIC
   capture_screen.cc
   capture_app.cc
   window.cc
-  live_app.cc)
+  live_app.cc
+  step_runner.cc
+  model_screen.cc
+  model_app.cc)
 target_link_libraries(viewsphere_ui_gui
   PUBLIC viewsphere_ui_session viewsphere_capture PkgConfig::IMGUI PkgConfig::GLFW
   PRIVATE Open3D::Open3D ${CMAKE_DL_LIBS})
@@ -47,5 +50,15 @@ viewsphere_add_test(capture_app_test
   SOURCES capture_app_test.cc
   LIBS viewsphere_ui_gui
   TIMEOUT 900
+  LABELS gui
+  CLI)
+# The model screen driven by mouse and keys on a ground-truth session with a
+# labelled dense cloud: viewer, cleanup tools against the points they must
+# remove, undo/redo, `clean --edits` of the GUI's list, the two-point measure,
+# steps with Cancel.
+viewsphere_add_test(model_screen_test
+  SOURCES model_screen_test.cc
+  LIBS viewsphere_ui_gui viewsphere_fixtures_session Open3D::Open3D
+  TIMEOUT 600
   LABELS gui
   CLI)

@@ -29,7 +29,8 @@ const char* MomentName(OperatorView::Moment moment) {
 
 }  // namespace
 
-StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path) {
+StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path, GuiScriptScreen screen) {
+  const bool model = screen == GuiScriptScreen::kModel;
   std::ifstream in(path);
   if (!in) return Status(StatusCode::kNotFound, path + ": cannot read the GUI script");
   nlohmann::json j;
@@ -50,7 +51,10 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path) {
       if (s.contains("wait")) {
         step.kind = GuiScriptStep::Kind::kWait;
         step.condition = s["wait"].get<std::string>();
-        if (step.condition != "preview" && step.condition != "shots" && step.condition != "outcomes" &&
+        if (model && step.condition != "idle" && step.condition != "steps" && step.condition != "any")
+          return Status(StatusCode::kCorrupt, where + ": the model screen waits for idle, steps or any, not '" +
+                                                  step.condition + "'");
+        if (!model && step.condition != "preview" && step.condition != "shots" && step.condition != "outcomes" &&
             step.condition != "registered" && step.condition != "model" && step.condition != "complete" &&
             step.condition != "any")
           return Status(StatusCode::kCorrupt, where +
@@ -76,8 +80,25 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path) {
         if (step.file.empty() || file.is_absolute() || file.has_parent_path() ||
             (file.extension() != ".png" && file.extension() != ".jpg"))
           return Status(StatusCode::kCorrupt, where + ": screenshot needs a plain file name ending in .png or .jpg");
+      } else if (model && s.contains("drag")) {
+        step.kind = GuiScriptStep::Kind::kDrag;
+        const nlohmann::json& path_px = s["drag"];
+        if (!path_px.is_array() || path_px.size() < 2)
+          return Status(StatusCode::kCorrupt, where + ": drag needs at least two [x, y] points");
+        for (const nlohmann::json& p : path_px) {
+          if (!p.is_array() || p.size() != 2)
+            return Status(StatusCode::kCorrupt, where + ": drag points are [x, y] pixels, not " + p.dump());
+          step.path.emplace_back(p[0].get<double>(), p[1].get<double>());
+        }
+        const std::string button = s.value("button", std::string("left"));
+        step.button = button == "left" ? 0 : button == "right" ? 1 : button == "middle" ? 2 : -1;
+        if (step.button < 0) return Status(StatusCode::kCorrupt, where + ": button must be left, right or middle");
+      } else if (model && s.contains("scroll")) {
+        step.kind = GuiScriptStep::Kind::kScroll;
+        step.wheel = s["scroll"].get<double>();
       } else {
-        return Status(StatusCode::kCorrupt, where + ": expected one of wait, key, click, screenshot");
+        return Status(StatusCode::kCorrupt, where + (model ? ": expected one of wait, key, click, drag, scroll, screenshot"
+                                                           : ": expected one of wait, key, click, screenshot"));
       }
     } catch (const std::exception& e) {
       return Status(StatusCode::kCorrupt, where + ": " + e.what());
@@ -175,6 +196,15 @@ CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
     data.last_status = last.status;
     data.last_message = ShotOutcomeLine(last);
   }
+  if (view.image) {
+    // The engine has no camera before its first shot; without a model there is no pose to project anyway.
+    const CameraIntrinsics camera =
+        view.loop->sfm().HasModel() ? view.loop->sfm().Intrinsics().current : CameraIntrinsics();
+    data.feedback = feedback_
+                        .Evaluate(*view.image, data.live ? &*data.live : nullptr, data.has_frame ? &data.frame : nullptr,
+                                  data.hint, &camera)
+                        .items;
+  }
   return data;
 }
 
@@ -189,6 +219,8 @@ const GuiScriptStep* GuiScriptRunner::Next(const GuiScriptState& state) {
     if (step.condition == "registered") holds = holds && state.registered >= step.at_least;
     if (step.condition == "model") holds = holds && state.model;
     if (step.condition == "complete") holds = holds && state.complete;
+    if (step.condition == "idle") holds = holds && state.idle;
+    if (step.condition == "steps") holds = holds && state.steps_finished >= step.at_least;
     if (!holds) return nullptr;
     ++next_;
   }
@@ -288,6 +320,12 @@ Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, con
                       {"vertical_fov_deg", layout.icosahedron_view.vertical_fov_deg},
                       {"width", layout.icosahedron_view.width},
                       {"height", layout.icosahedron_view.height}};
+  j["feedback"] = nlohmann::json::array();
+  for (size_t i = 0; i < data.feedback.size(); ++i)
+    j["feedback"].push_back({{"kind", LiveFeedbackKindName(data.feedback[i].kind)},
+                             {"message", data.feedback[i].message},
+                             {"line", i < layout.feedback_lines.size() ? BoxJson(layout.feedback_lines[i])
+                                                                       : nlohmann::json(nullptr)}});
   j["faces"] = nlohmann::json::array();
   for (const FaceCertainty& face : data.faces)
     j["faces"].push_back({{"face", face.face}, {"certainty", face.certainty}, {"reachable", face.reachable}});

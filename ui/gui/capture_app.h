@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "capture/status.h"
 #include "ui/gui/capture_screen.h"
 #include "ui/gui/gui_context.h"
@@ -29,8 +31,14 @@ namespace viewsphere {
 //   {"key": " "}           types the characters in the next frame (space shoot, a auto, f finish);
 //   {"click": [x, y]}      presses and releases the left button there (pixels of the screen);
 //   {"screenshot": "name.png"}  writes the next frame to SCREENSHOTS/name.png (or .jpg) and name.json.
+// The model screen also has:
+//   {"wait": "idle"}       until no step (dense, clean, ...) runs;
+//   {"wait": "steps", "at_least": N}  until N steps have finished;
+//   {"drag": [[x, y], [x, y], ...], "button": "left"|"right"|"middle"}
+//                          presses at the first point, moves through the others (a frame each), releases;
+//   {"scroll": N}          turns the mouse wheel N notches (positive zooms in) at the last mouse position.
 struct GuiScriptStep {
-  enum class Kind { kWait, kKey, kClick, kScreenshot };
+  enum class Kind { kWait, kKey, kClick, kScreenshot, kDrag, kScroll };
   Kind kind = Kind::kWait;
   std::string condition = "any";
   int at_least = 0;
@@ -38,13 +46,21 @@ struct GuiScriptStep {
   std::string keys;
   double x = 0.0, y = 0.0;
   std::string file;
+  std::vector<Eigen::Vector2d> path;  // kDrag, pixels
+  int button = 0;                     // kDrag: 0 left, 1 right, 2 middle
+  double wheel = 0.0;                 // kScroll
 };
 
+// Which screen a script drives: drags, scrolls and the step waits are the model screen's.
+enum class GuiScriptScreen { kCapture, kModel };
 // kNotFound / kCorrupt naming the file and the step at fault.
-StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path);
+StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path,
+                                                   GuiScriptScreen screen = GuiScriptScreen::kCapture);
 
 // What a script's waits look at.
 struct GuiScriptState {
+  bool idle = true;       // no step runs (model screen)
+  int steps_finished = 0; // steps finished (model screen)
   bool preview = false;   // a camera frame has arrived
   int shots = 0;          // saved in the session
   int outcomes = 0;       // shots the loop has finished with
@@ -74,8 +90,9 @@ class GuiScriptRunner {
 };
 
 // Writes a capture-screen picture to `path` (.png or .jpg, durably) and beside
-// it a JSON of what it shows: the hint, the arrow, the faces, the shots and
-// where each was drawn (the icosahedron's view camera included).
+// it a JSON of what it shows: the hint, the arrow, the feedback lines, the
+// faces, the shots and where each was drawn (the icosahedron's view camera
+// included).
 Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, const CaptureScreenLayout& layout,
                               const CaptureScreenData& data, const std::string& moment, bool in_window);
 
@@ -131,6 +148,7 @@ class CaptureGui {
   int frames_drawn_ = 0;
   int screenshots_written_ = 0;
   std::map<int, cv::Mat> thumbnails_;  // by shot id
+  LiveFeedback feedback_;              // across the walk's moments: blur is judged against the recent views
 };
 
 }  // namespace viewsphere

@@ -2,7 +2,8 @@
 // demo's walk, checked on the screenshots' pixels against what the loop
 // reported at that moment (the JSON beside each picture): the arrow points to
 // the side the hint says, the faces have their certainties' colours, every
-// shot's tile has its status colour, the complete signal appears; and bad
+// shot's tile has its status colour, the complete signal appears, the feedback
+// says upside down right after an upside-down shot (and nothing otherwise); and bad
 // scripts are refused.
 #include <csignal>
 #include <chrono>
@@ -55,6 +56,8 @@ class CaptureAppTest : public ::testing::Test {
     viewsphere_test::WriteBytes(*root_ + "/script.json", R"({"steps": [
       {"wait": "model", "moment": "before_move"},
       {"screenshot": "first_hint.png"},
+      {"wait": "shots", "at_least": 6, "moment": "after_shot"},
+      {"screenshot": "six.png"},
       {"wait": "shots", "at_least": 8, "moment": "before_move"},
       {"screenshot": "eight.png"},
       {"wait": "complete"},
@@ -82,9 +85,9 @@ std::string* CaptureAppTest::root_ = nullptr;
 RunResult* CaptureAppTest::run_ = nullptr;
 
 TEST_F(CaptureAppTest, TheScriptRanToItsEnd) {
-  EXPECT_NE(run_->out.find("screens: 3 drawn, 3 screenshots in " + *root_ + "/shots"), std::string::npos)
+  EXPECT_NE(run_->out.find("screens: 4 drawn, 4 screenshots in " + *root_ + "/shots"), std::string::npos)
       << Describe(*run_);
-  for (const char* name : {"first_hint", "eight", "complete"}) {
+  for (const char* name : {"first_hint", "six", "eight", "complete"}) {
     const cv::Mat image = Png(name);
     ASSERT_FALSE(image.empty()) << name;
     EXPECT_EQ(image.cols, 1280);
@@ -123,6 +126,36 @@ TEST_F(CaptureAppTest, TheArrowPointsToTheSideTheHintSays) {
     EXPECT_EQ(Json(name)["drawn_in"], "offscreen");
     ExpectArrowOnTheHintsSide(Png(name), Json(name), name);
   }
+}
+
+// The demo's person holds the camera upright, in good light, at the hint's
+// distance, except for their slips: right after a shot rejected as upside
+// down the view is still upside down, and the screen says so in its colour
+// (the seeded walk's sixth shot is one today); any other moment has no
+// feedback at all.
+TEST_F(CaptureAppTest, FeedbackSaysUpsideDownExactlyAfterAnUpsideDownShot) {
+  int upside_down_moments = 0;
+  for (const char* name : {"first_hint", "six", "eight", "complete"}) {
+    const nlohmann::json j = Json(name);
+    const nlohmann::json& last = j["shots"].back();
+    const bool upside_down = last["status"] == "rejected" &&
+                             last["reason"].get<std::string>().find("upside down") != std::string::npos;
+    if (!upside_down) {
+      EXPECT_EQ(j["feedback"], nlohmann::json::array()) << name;
+      continue;
+    }
+    ++upside_down_moments;
+    ASSERT_EQ(j["feedback"].size(), 1u) << name << ": " << j["feedback"];
+    EXPECT_EQ(j["feedback"][0]["kind"], "upside-down") << name;
+    const Eigen::AlignedBox2d line = BoxOf(j["feedback"][0]["line"]);
+    const cv::Mat image = Png(name);
+    int in_colour = 0;
+    for (int row = static_cast<int>(line.min().y()); row < line.max().y(); ++row)
+      for (int col = static_cast<int>(line.min().x()); col < line.max().x(); ++col)
+        in_colour += Near(Rgb(image, col, row), FeedbackColor(), 30);
+    EXPECT_GT(in_colour, 40) << name;
+  }
+  EXPECT_EQ(upside_down_moments, 1) << "the walk changed: pick the screenshot after an upside-down shot again";
 }
 
 // The tests that run commands of their own: a scratch folder, no shared walk.
@@ -333,6 +366,26 @@ TEST_F(CaptureCommandTest, OverALiveCameraEachShotsOutcomeIsShown) {
   const SessionSnapshot session = VerifySession(root_ + "/live_session");
   ASSERT_EQ(session.shots.size(), 2u);
   EXPECT_EQ(session.shots[1].status, ShotStatus::kFailed);
+}
+
+TEST_F(CaptureCommandTest, OverADimLiveCameraTheFeedbackSaysTooDark) {
+  // The synthetic camera at a sixth of its gain: no model yet, so only the
+  // picture is judged, and it is too dark.
+  const std::string script = root_ + "/dim.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"wait": "preview"},
+    {"screenshot": "dim.png"},
+    {"key": "f"}
+  ]})");
+  const RunResult r = viewsphere_test::RunViewsphere(
+      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20&gain=0.15", "--session",
+       root_ + "/dim_session", "--no-colmap", "--script", script, "--screenshots", root_ + "/dim_shots"},
+      WithTimeout(300));
+  EXPECT_NE(r.out.find("1 screenshots; 0 shots saved"), std::string::npos) << Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(ReadText(root_ + "/dim_shots/dim.json"));
+  ASSERT_EQ(j["feedback"].size(), 1u) << j["feedback"];
+  EXPECT_EQ(j["feedback"][0]["kind"], "too-dark");
+  EXPECT_EQ(j["feedback"][0]["message"], "too dark: add light or open the aperture");
 }
 
 TEST_F(CaptureCommandTest, BadScriptsAreRefusedNamingTheFileAndStep) {

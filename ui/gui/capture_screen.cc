@@ -45,6 +45,7 @@ std::string ShotOutcomeLine(const ShotRecord& shot) {
 Eigen::Vector3i ArrowColor() { return Eigen::Vector3i(255, 40, 200); }
 Eigen::Vector3i WouldRegisterColor() { return Eigen::Vector3i(40, 160, 60); }
 Eigen::Vector3i WouldNotRegisterColor() { return Eigen::Vector3i(200, 40, 40); }
+Eigen::Vector3i FeedbackColor() { return Eigen::Vector3i(255, 200, 60); }
 Eigen::Vector3i StatusColor(ShotStatus status) {
   switch (status) {
     case ShotStatus::kRegistered: return Eigen::Vector3i(40, 170, 70);
@@ -197,10 +198,12 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
                         IM_COL32(0, 0, 0, 160));
     draw->AddText(at, color, text.c_str());
     text_y += size.y + 8;
+    return Box(at.x - 4, at.y - 2, at.x + size.x + 4, at.y + size.y + 2);
   };
   if (layout_.arrow.valid) overlay_line(layout_.arrow.at_target ? "at the hint: shoot" : layout_.arrow.words,
                                         Rgb(ArrowColor()));
-  for (const std::string& line : data.feedback) overlay_line(line, IM_COL32(255, 200, 60, 255));
+  for (const LiveFeedbackItem& item : data.feedback)
+    layout_.feedback_lines.push_back(overlay_line(item.message, Rgb(FeedbackColor())));
 
   // The right panel.
   const double px = left_w + 8;

@@ -18,6 +18,7 @@
 #include "capture/session_store.h"
 #include "guidance/hints.h"
 #include "guidance/icosahedron.h"
+#include "guidance/live_feedback.h"
 #include "guidance/object_frame.h"
 #include "recon/sfm/live_localizer.h"
 #include "ui/gui/imgui_layer.h"
@@ -76,8 +77,9 @@ struct CaptureScreenData {
   std::optional<ShotStatus> last_status;
   std::string last_message;
   std::vector<ShotTile> shots;
-  // What a person must fix now ("too dark", "blurred: hold still", ...).
-  std::vector<std::string> feedback;
+  // What a person must fix now ("too dark: ...", "blurred: hold still", ...),
+  // from guidance's LiveFeedback of the preview and the live pose.
+  std::vector<LiveFeedbackItem> feedback;
   bool auto_shoot = false;
   bool complete = false;
   // The loop can take a shot back out of the model (Undo, a tile's remove);
@@ -101,6 +103,7 @@ struct CaptureScreenLayout {
   Eigen::AlignedBox2d icosahedron;    // the 3D widget
   Eigen::AlignedBox2d shoot_button, auto_button, undo_button, finish_button;
   std::vector<Eigen::AlignedBox2d> tiles;  // one per shot, as in data.shots
+  std::vector<Eigen::AlignedBox2d> feedback_lines;  // one per item, as in data.feedback (text and its backdrop)
   ViewCamera icosahedron_view;        // how the widget was drawn (its own pixels)
   HintArrow arrow;                    // what the arrow showed
   Eigen::Vector2d arrow_tail = Eigen::Vector2d::Zero(), arrow_head = Eigen::Vector2d::Zero();
@@ -110,6 +113,7 @@ struct CaptureScreenLayout {
 Eigen::Vector3i ArrowColor();
 Eigen::Vector3i WouldRegisterColor();
 Eigen::Vector3i WouldNotRegisterColor();
+Eigen::Vector3i FeedbackColor();  // the feedback lines' text
 Eigen::Vector3i StatusColor(ShotStatus status);
 
 class CaptureScreen {

@@ -1,16 +1,24 @@
 // The capture screen: the hint arrow points where the person must go in
 // their own image (rolled camera included) and shrinks toward the target;
 // the banner, the strip and the icosahedron carry the loop's data into the
-// pixels; buttons and keys give the actions (headless ImGui on llvmpipe).
+// pixels, and so do the feedback lines (and the screenshot JSON lists them);
+// buttons and keys give the actions (headless ImGui on llvmpipe).
 #include "ui/gui/capture_screen.h"
+
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
+#include "guidance/live_feedback.h"
+#include "ui/gui/capture_app.h"
 #include "ui/gui/figures.h"
 #include "ui/gui/test_util.h"
 
@@ -304,6 +312,49 @@ TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
   StatusOr<CaptureScreen::Frame> right_again = screen.Draw(data, right, 1280, 720);
   ASSERT_TRUE(right_again.ok());
   EXPECT_EQ(right_again->actions.remove_shot, -1);
+}
+
+TEST_F(CaptureScreenTest, TheFeedbackLinesAreDrawnAndListedInTheScreenshotsJson) {
+  // A dark camera image held upside down at the hint's distance: guidance's
+  // live feedback says exactly those two, and the screen shows and lists them.
+  CaptureScreenData data = Data(30.0, true);
+  data.preview = cv::Mat(480, 640, CV_8UC3, cv::Scalar(20, 20, 20));
+  data.live->cam_from_world = RingCamera(0.0, 10.0, 4.0, 180.0);
+  LiveFeedback feedback;
+  data.feedback = feedback.Evaluate(data.preview, &*data.live, &data.frame, data.hint, nullptr).items;
+  ASSERT_EQ(data.feedback.size(), 2u);
+  EXPECT_EQ(data.feedback[0].kind, LiveFeedbackKind::kTooDark);
+  EXPECT_EQ(data.feedback[1].kind, LiveFeedbackKind::kUpsideDown);
+
+  CaptureScreen screen = Screen();
+  StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+  const std::vector<Eigen::AlignedBox2d> lines = screen.layout().feedback_lines;
+  ASSERT_EQ(lines.size(), 2u);
+  for (const Eigen::AlignedBox2d& line : lines) {
+    ASSERT_TRUE(screen.layout().preview.contains(line));
+    EXPECT_GT(line.sizes().x(), 150.0);
+    EXPECT_GT(CountColor(frame->image, line, FeedbackColor(), 30), 40);
+  }
+  EXPECT_LE(lines[0].max().y(), lines[1].min().y());
+
+  const std::string dir = ::testing::TempDir() + "/capture_screen_feedback_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(WriteCaptureScreenshot(dir + "/dark.png", frame->image, screen.layout(), data, "", false).ok());
+  std::ifstream in(dir + "/dark.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["feedback"].size(), 2u) << j["feedback"];
+  EXPECT_EQ(j["feedback"][0]["kind"], "too-dark");
+  EXPECT_EQ(j["feedback"][0]["message"], "too dark: add light or open the aperture");
+  EXPECT_EQ(j["feedback"][1]["kind"], "upside-down");
+  EXPECT_EQ(j["feedback"][1]["line"][1].get<double>(), lines[1].min().y());
+  std::filesystem::remove_all(dir);
+
+  // Without feedback nothing there is in its colour.
+  StatusOr<CaptureScreen::Frame> quiet = screen.Draw(Data(30.0, true), GuiInput(), 1280, 720);
+  ASSERT_TRUE(quiet.ok());
+  EXPECT_TRUE(screen.layout().feedback_lines.empty());
+  for (const Eigen::AlignedBox2d& line : lines) EXPECT_EQ(CountColor(quiet->image, line, FeedbackColor(), 30), 0);
 }
 
 }  // namespace

@@ -56,6 +56,7 @@ Status ImGuiLayer::BeginFrame(int width, int height, const GuiInput& input) {
   io.MousePos = input.mouse_x < 0 || input.mouse_y < 0 ? ImVec2(-FLT_MAX, -FLT_MAX)
                                                        : ImVec2(input.mouse_x, input.mouse_y);
   for (int b = 0; b < 3; ++b) io.MouseDown[b] = input.mouse_down[b];
+  io.MouseWheel = input.wheel;
   ImGui_ImplOpenGL3_NewFrame();
   ImGui::NewFrame();
   return Status::Ok();

@@ -27,6 +27,8 @@ struct GuiInput {
   float mouse_y = -1.0f;
   // Left, right, middle button held during this frame.
   bool mouse_down[3] = {false, false, false};
+  // Mouse wheel turned during this frame (notches, positive away from the person).
+  float wheel = 0.0f;
   // Characters typed during this frame (the screens' shortcuts).
   std::string keys;
   // Seconds since the previous frame.

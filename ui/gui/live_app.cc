@@ -124,21 +124,32 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
   GuiScriptRunner script(options.script);
   bool auto_shoot = options.auto_shoot;
   Clock::time_point last_shot_request{}, wait_started = Clock::now();
+  // Judged once per camera frame, not per screen frame: a frame shown twice
+  // must not count twice in the recent sharpness.
+  LiveFeedbackOptions feedback_options;
+  feedback_options.examination = capture.session.loop.guidance.examination;
+  LiveFeedback feedback(feedback_options);
+  std::vector<LiveFeedbackItem> feedback_items;
+  Clock::time_point feedback_preview_at{};
   const auto period = std::chrono::duration<double>(1.0 / options.fps);
   Status status = Status::Ok();
   while (!capture_done) {
     const auto frame_start = Clock::now();
     CaptureScreenData data;
     GuiScriptState state;
+    Clock::time_point preview_at{};
+    CameraIntrinsics camera;
     {
       std::lock_guard<std::mutex> lock(box.mutex);
       data.preview = box.preview.clone();
+      preview_at = box.preview_at;
       data.live = box.live.pose;
       data.hint = box.live.hint;
       data.has_frame = box.live.has_frame;
       data.frame = box.live.frame;
       if (box.after) {
         data.faces = box.after->report.faces;
+        camera = box.after->camera;
         data.complete = box.after->complete;
         if (!data.has_frame && box.after->report.has_frame) {
           data.has_frame = true;
@@ -156,6 +167,14 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
       state.complete = data.complete;
     }
     data.auto_shoot = auto_shoot;
+    if (!data.preview.empty() && preview_at != feedback_preview_at) {
+      feedback_items = feedback
+                           .Evaluate(data.preview, data.live ? &*data.live : nullptr,
+                                     data.has_frame ? &data.frame : nullptr, data.hint, &camera)
+                           .items;
+      feedback_preview_at = preview_at;
+    }
+    data.feedback = feedback_items;
 
     // The script's next step, or the person's input.
     GuiInput input;

@@ -4,6 +4,7 @@
 // SceneRenderer draws them. Colours are RGB in [0, 1].
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <vector>
 
@@ -19,6 +20,10 @@ struct Scene {
   std::vector<Eigen::Vector3f> point_positions;
   std::vector<Eigen::Vector3f> point_colors;
   float point_size_px = 2.0f;
+  // Non-zero: the renderer may keep this scene's vertices on the GPU and
+  // reuse them while the next scene it draws has the same key (a model
+  // view that only moves its camera). Change the key with the content.
+  uint64_t cache_key = 0;
   // Two entries per segment.
   std::vector<Eigen::Vector3f> line_positions;
   std::vector<Eigen::Vector3f> line_colors;

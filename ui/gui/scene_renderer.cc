@@ -47,21 +47,30 @@ struct SceneRenderer::Impl {
   GLuint program = 0;
   GLint u_clip_from_world = -1, u_point_size = -1;
   int max_samples = 1;
-  GLuint vao = 0, vbo = 0;
+  GLuint vao = 0;
+  // One buffer per primitive kind (triangles, lines, points), refilled for
+  // every scene unless the scene's cache_key says they already hold it.
+  GLuint vbo[3] = {0, 0, 0};
+  uint64_t cached_key = 0;
+  Eigen::AlignedBox3d cached_bounds;  // of the cached scene (walking 5 M points costs a frame)
   OffscreenTarget target;
 
-  // Draws `positions`/`colors` as `mode` (interleaved upload).
-  void DrawArrays(GLenum mode, const std::vector<Eigen::Vector3f>& positions,
+  // Draws `positions`/`colors` as `mode` from buffer `slot` (interleaved
+  // upload unless `reuse`).
+  void DrawArrays(GLenum mode, int slot, bool reuse, const std::vector<Eigen::Vector3f>& positions,
                   const std::vector<Eigen::Vector3f>& colors) {
     if (positions.empty()) return;
-    std::vector<float> data;
-    data.reserve(positions.size() * 6);
-    for (size_t i = 0; i < positions.size(); ++i) {
-      data.insert(data.end(), positions[i].data(), positions[i].data() + 3);
-      data.insert(data.end(), colors[i].data(), colors[i].data() + 3);
+    glBindBuffer(GL_ARRAY_BUFFER, vbo[slot]);
+    if (!reuse) {
+      std::vector<float> data;
+      data.reserve(positions.size() * 6);
+      for (size_t i = 0; i < positions.size(); ++i) {
+        data.insert(data.end(), positions[i].data(), positions[i].data() + 3);
+        data.insert(data.end(), colors[i].data(), colors[i].data() + 3);
+      }
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * sizeof(float)), data.data(),
+                   GL_DYNAMIC_DRAW);
     }
-    glBindBuffer(GL_ARRAY_BUFFER, vbo);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * sizeof(float)), data.data(), GL_STREAM_DRAW);
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
     glEnableVertexAttribArray(1);
@@ -75,7 +84,7 @@ SceneRenderer::SceneRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)
 SceneRenderer::~SceneRenderer() {
   if (!impl_ || !impl_->gl || !impl_->gl->MakeCurrent().ok()) return;
   impl_->target.Free();
-  if (impl_->vbo) glDeleteBuffers(1, &impl_->vbo);
+  glDeleteBuffers(3, impl_->vbo);
   if (impl_->vao) glDeleteVertexArrays(1, &impl_->vao);
   if (impl_->program) glDeleteProgram(impl_->program);
   impl_->gl->Release();
@@ -96,7 +105,7 @@ StatusOr<std::unique_ptr<SceneRenderer>> SceneRenderer::Create(GlContext* contex
   impl->u_point_size = glGetUniformLocation(impl->program, "u_point_size");
   glGetIntegerv(GL_MAX_SAMPLES, &impl->max_samples);
   glGenVertexArrays(1, &impl->vao);
-  glGenBuffers(1, &impl->vbo);
+  glGenBuffers(3, impl->vbo);
   const bool ok = glGetError() == GL_NO_ERROR;
   context->Release();
   std::unique_ptr<SceneRenderer> renderer(new SceneRenderer(std::move(impl)));
@@ -117,7 +126,8 @@ StatusOr<cv::Mat> SceneRenderer::Render(const Scene& scene, const ViewCamera& ca
   // Near and far planes around what lies in front of the camera.
   const Rigid3d cam_from_world = camera.CamFromWorld();
   double z_max = 0.0;
-  const Eigen::AlignedBox3d box = scene.Bounds();
+  const bool cached = scene.cache_key != 0 && scene.cache_key == impl_->cached_key;
+  const Eigen::AlignedBox3d box = cached ? impl_->cached_bounds : scene.Bounds();
   if (!box.isEmpty())
     for (int i = 0; i < 8; ++i)
       z_max = std::max(z_max, (cam_from_world * box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(i))).z());
@@ -159,10 +169,13 @@ StatusOr<cv::Mat> SceneRenderer::Render(const Scene& scene, const ViewCamera& ca
   // surface (edges, markers) win the depth test.
   glEnable(GL_POLYGON_OFFSET_FILL);
   glPolygonOffset(1.0f, 1.0f);
-  r.DrawArrays(GL_TRIANGLES, scene.triangle_positions, scene.triangle_colors);
+  const bool reuse = cached;
+  r.DrawArrays(GL_TRIANGLES, 0, reuse, scene.triangle_positions, scene.triangle_colors);
   glDisable(GL_POLYGON_OFFSET_FILL);
-  r.DrawArrays(GL_LINES, scene.line_positions, scene.line_colors);
-  r.DrawArrays(GL_POINTS, scene.point_positions, scene.point_colors);
+  r.DrawArrays(GL_LINES, 1, reuse, scene.line_positions, scene.line_colors);
+  r.DrawArrays(GL_POINTS, 2, reuse, scene.point_positions, scene.point_colors);
+  r.cached_key = scene.cache_key;
+  r.cached_bounds = box;
   // llvmpipe runs slower on the next frame when these stay bound.
   glBindVertexArray(0);
   glBindBuffer(GL_ARRAY_BUFFER, 0);

@@ -48,6 +48,8 @@ StatusOr<std::unique_ptr<GlfwWindow>> GlfwWindow::Open(int width, int height, co
   }
   glfwSetWindowUserPointer(window->window_, window.get());
   glfwSetCharCallback(window->window_, OnChar);
+  glfwSetKeyCallback(window->window_, OnKey);
+  glfwSetScrollCallback(window->window_, OnScroll);
   VS_RETURN_IF_ERROR(window->MakeCurrent());
   glfwSwapInterval(0);  // the screens pace themselves
   const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
@@ -81,6 +83,17 @@ void GlfwWindow::OnChar(GLFWwindow* window, unsigned int codepoint) {
   if (self && codepoint < 128) self->typed_ += static_cast<char>(codepoint);
 }
 
+// Enter is a key, not a character: the screens read it as '\n' (apply).
+void GlfwWindow::OnKey(GLFWwindow* window, int key, int /*scancode*/, int action, int /*mods*/) {
+  auto* self = static_cast<GlfwWindow*>(glfwGetWindowUserPointer(window));
+  if (self && action == GLFW_PRESS && (key == GLFW_KEY_ENTER || key == GLFW_KEY_KP_ENTER)) self->typed_ += '\n';
+}
+
+void GlfwWindow::OnScroll(GLFWwindow* window, double /*dx*/, double dy) {
+  auto* self = static_cast<GlfwWindow*>(glfwGetWindowUserPointer(window));
+  if (self) self->wheel_ += static_cast<float>(dy);
+}
+
 bool GlfwWindow::Poll(GuiInput* input) {
   glfwPollEvents();
   double x = -1.0, y = -1.0;
@@ -92,6 +105,8 @@ bool GlfwWindow::Poll(GuiInput* input) {
   input->mouse_down[2] = glfwGetMouseButton(window_, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS;
   input->keys += typed_;
   typed_.clear();
+  input->wheel += wheel_;
+  wheel_ = 0.0f;
   return !glfwWindowShouldClose(window_);
 }
 

@@ -38,9 +38,12 @@ class GlfwWindow : public GlContext {
  private:
   GlfwWindow() = default;
   static void OnChar(GLFWwindow* window, unsigned int codepoint);
+  static void OnKey(GLFWwindow* window, int key, int scancode, int action, int mods);
+  static void OnScroll(GLFWwindow* window, double dx, double dy);
   GLFWwindow* window_ = nullptr;
   std::string description_;
   std::string typed_;
+  float wheel_ = 0.0f;
   unsigned texture_ = 0, read_fbo_ = 0;
   int texture_width_ = 0, texture_height_ = 0;
 };

@@ -167,7 +167,11 @@ void AddBenchCommand(CLI::App* app, CommandContext* context) {
   gui_cmd->add_flag("--window", gui->window, "draw in a GLFW window (needs a display: xvfb-run -a)");
   gui_cmd->add_flag("--no-sfm{false}", gui->with_sfm, "skip the measurement beside the demo's SfM");
   gui_cmd->add_option("--points", gui->cloud_points, "model view sizes (points)")->delimiter(',')->capture_default_str();
-  gui_cmd->add_option("--cloud-frames", gui->cloud_frames, "frames per model view size")->capture_default_str();
+  gui_cmd->add_option("--cloud-frames", gui->cloud_frames, "frames per model screen size, orbiting and still")
+      ->capture_default_str();
+  gui_cmd->add_option("--moving-points", gui->moving_points,
+                      "points the model screen draws while the view moves (level of detail)")
+      ->capture_default_str();
   gui_cmd->callback([gui, context] {
     StatusOr<std::vector<GuiBenchRow>> rows = RunGuiBench(*gui);
     if (!rows.ok()) {

@@ -8,12 +8,16 @@
 #include <thread>
 #include <unistd.h>
 
+#include <open3d/geometry/PointCloud.h>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/stats.h"
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
+#include "fixtures/synthetic_session.h"
+#include "recon/cloud/ply.h"
 #include "ui/gui/capture_screen.h"
+#include "ui/gui/model_screen.h"
 #include "ui/gui/figures.h"
 #include "ui/gui/gui_context.h"
 #include "ui/gui/window.h"
@@ -169,29 +173,73 @@ StatusOr<std::vector<GuiBenchRow>> RunGuiBench(const GuiBenchOptions& options) {
     rows.push_back(*loaded);
   }
 
-  // The model view: N points orbiting (each frame uploads and draws them all).
-  std::mt19937 rng(7);
-  std::normal_distribution<double> gauss(0.0, 0.3);
+  // The model screen over a session whose dense cloud has N points: frames
+  // while the person orbits (left drag every frame: the level of detail
+  // draws ModelScreenOptions::moving_points), then still (every point).
   for (int n : options.cloud_points) {
-    Scene scene;
-    scene.point_size_px = 1.0f;
-    scene.point_positions.reserve(n);
-    scene.point_colors.reserve(n);
-    for (int i = 0; i < n; ++i) scene.AddPoint(Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)),
-                                               Eigen::Vector3f(0.5f, 0.4f, 0.3f));
-    std::vector<double> ms;
-    const auto start = Clock::now();
-    for (int frame = 0; frame < options.cloud_frames; ++frame) {
-      const auto t0 = Clock::now();
-      StatusOr<cv::Mat> image = (*gui)->renderer->Render(
-          scene, ViewCamera::Orbit(Eigen::Vector3d::Zero(), 1.0, Eigen::Matrix3d::Identity(), frame * 3.0, 20.0,
-                                   options.width, options.height));
-      VS_RETURN_IF_ERROR(image.status());
-      if (window) VS_RETURN_IF_ERROR(window->Present(*image));
-      ms.push_back(1000.0 * std::chrono::duration<double>(Clock::now() - t0).count());
+    const std::string session = (std::filesystem::temp_directory_path() /
+                                 ("vs_bench_model_" + std::to_string(::getpid()) + "_" + std::to_string(n)))
+                                    .string();
+    std::error_code ec;
+    std::filesystem::remove_all(session, ec);
+    StatusOr<SyntheticSession> made = MakeDefaultSyntheticSession(session, SmallSessionOptions(320, 240, 300.0, 8, 0, 500));
+    VS_RETURN_IF_ERROR(made.status());
+    {
+      open3d::geometry::PointCloud cloud;
+      std::mt19937 rng(7);
+      std::normal_distribution<double> gauss(0.0, 0.05 * made->truth.model_from_world.scale);
+      const Eigen::Vector3d center = made->truth.model_from_world.Apply(made->world->ObjectBounds().center());
+      cloud.points_.reserve(n);
+      cloud.colors_.reserve(n);
+      for (int i = 0; i < n; ++i) {
+        cloud.points_.push_back(center + Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)));
+        cloud.colors_.emplace_back(0.5, 0.4, 0.3);
+      }
+      VS_RETURN_IF_ERROR(WriteCloudPly(session + "/dense/fused.ply", cloud));
     }
-    rows.push_back(Summarize("model view, " + std::to_string(n) + " points orbiting, " + where, ms,
-                             std::chrono::duration<double>(Clock::now() - start).count()));
+    ModelScreenOptions screen_options;
+    screen_options.moving_points = options.moving_points;
+    StatusOr<std::unique_ptr<ModelScreen>> screen =
+        ModelScreen::Open(session, screen_options, (*gui)->layer.get(), (*gui)->renderer.get());
+    VS_RETURN_IF_ERROR(screen.status());
+    const std::string what = "model screen, " + std::to_string(n) + " points, ";
+    for (const bool orbiting : {true, false}) {
+      std::vector<double> ms;
+      GuiInput input;
+      input.mouse_x = 300.0f;
+      input.mouse_y = 300.0f;
+      size_t drawn = 0;
+      // Orbiting: the button is already down when the timing starts; still:
+      // the frames after the view stopped (the first rebuilds the full scene).
+      if (orbiting) {
+        input.mouse_down[0] = true;
+        VS_RETURN_IF_ERROR((*screen)->Draw(input, options.width, options.height).status());
+      } else {
+        input.mouse_down[0] = false;
+        const int settle = static_cast<int>(std::ceil(screen_options.still_after_s / input.dt_s)) + 1;
+        for (int frame = 0; frame < settle; ++frame)
+          VS_RETURN_IF_ERROR((*screen)->Draw(input, options.width, options.height).status());
+      }
+      const auto start = Clock::now();
+      for (int frame = 0; frame < options.cloud_frames; ++frame) {
+        if (orbiting) {
+          input.mouse_x = 306.0f + 6.0f * frame;
+        } else {
+          input.mouse_down[0] = false;
+        }
+        const auto t0 = Clock::now();
+        StatusOr<ModelScreen::Frame> drawn_frame = (*screen)->Draw(input, options.width, options.height);
+        VS_RETURN_IF_ERROR(drawn_frame.status());
+        if (window) VS_RETURN_IF_ERROR(window->Present(drawn_frame->image));
+        ms.push_back(1000.0 * std::chrono::duration<double>(Clock::now() - t0).count());
+        drawn = (*screen)->points_drawn();
+      }
+      rows.push_back(Summarize(what + (orbiting ? "orbiting" : "still") + " (" + std::to_string(drawn) +
+                                   " drawn), " + where,
+                               ms, std::chrono::duration<double>(Clock::now() - start).count()));
+    }
+    screen->reset();
+    std::filesystem::remove_all(session, ec);
   }
   return rows;
 }

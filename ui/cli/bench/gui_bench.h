@@ -1,7 +1,7 @@
 // `viewsphere bench gui`: frame times of the capture screen (1280x720 with a
 // camera-rate preview, headless or in a window) idle and while the demo's SfM
-// runs on another thread, and of the model view drawing N points while it
-// orbits. Figures only: the goals are in the issue, not asserted here.
+// runs on another thread, and of the model screen over a dense cloud of N
+// points while it orbits (level of detail) and when still (every point). Figures only: the goals are in the issue, not asserted here.
 #pragma once
 
 #include <string>
@@ -18,7 +18,8 @@ struct GuiBenchOptions {
   bool window = false;                         // draw in a GLFW window (needs a display)
   bool with_sfm = true;                        // also measure while the demo's walk runs
   std::vector<int> cloud_points = {1000000};   // model view sizes
-  int cloud_frames = 20;                       // frames per model view size
+  int cloud_frames = 20;                       // frames per model view size, orbiting and still
+  int moving_points = 250000;                  // the model screen's level of detail while moving
   Status Check() const;
 };
 

@@ -1,5 +1,6 @@
 // End-to-end test of `viewsphere bench gui`: a tiny budget prints one row per
-// measurement whose figures add up; bad options are refused.
+// measurement whose figures add up, the model screen drawing fewer points
+// while it orbits; bad options are refused.
 #include <sstream>
 #include <string>
 
@@ -16,7 +17,7 @@ using viewsphere_test::WithTimeout;
 
 TEST(BenchGuiTest, TinyBudgetPrintsARowPerMeasurement) {
   const RunResult r = RunViewsphere({"bench", "gui", "--seconds", "0.5", "--no-sfm", "--points", "1000,20000",
-                                     "--cloud-frames", "3"},
+                                     "--cloud-frames", "3", "--moving-points", "5000"},
                                     WithTimeout(300));
   ASSERT_EQ(r.exit_code, 0) << Describe(r);
   std::istringstream lines(r.out);
@@ -34,12 +35,15 @@ TEST(BenchGuiTest, TinyBudgetPrintsARowPerMeasurement) {
     EXPECT_GT(fps, 0.0) << line;
     EXPECT_LE(median, p95 + 1e-9) << line;
     EXPECT_LE(p95, max + 1e-9) << line;
-    if (line.find("model view") != std::string::npos) {
+    if (line.find("model screen") != std::string::npos) {
       EXPECT_EQ(frames, 3) << line;
     }
   }
-  EXPECT_EQ(rows, 3) << r.out;  // capture screen idle, two model views
-  EXPECT_NE(r.out.find("model view, 20000 points orbiting, headless"), std::string::npos) << r.out;
+  EXPECT_EQ(rows, 5) << r.out;  // capture screen idle; two cloud sizes, orbiting and still
+  // The level of detail: a quarter of the 20000 points while orbiting, all of them still.
+  EXPECT_NE(r.out.find("model screen, 20000 points, orbiting (5000 drawn), headless"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("model screen, 20000 points, still (20000 drawn), headless"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("model screen, 1000 points, orbiting (1000 drawn), headless"), std::string::npos) << r.out;
 }
 
 TEST(BenchGuiTest, BadOptionsAreRefused) {

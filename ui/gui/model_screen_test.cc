@@ -1,0 +1,416 @@
+// The model screen drawn headless and driven by mouse and keys as a person
+// drives it, on a ground-truth synthetic session with a labelled dense cloud:
+// the viewer (layers, orbit, zoom, level of detail while moving), the cleanup
+// tools against the points they must remove, undo / redo, the GUI's edit list
+// replayed by `viewsphere clean --edits`, the two-point measure against the
+// true distance, and the steps with progress and Cancel.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <regex>
+#include <set>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <open3d/geometry/PointCloud.h>
+
+#include "fixtures/synthetic_session.h"
+#include "recon/cloud/ply.h"
+#include "recon/cloud/test_util.h"
+#include "tests/e2e_util.h"
+#include "ui/gui/model_screen.h"
+#include "ui/gui/test_util.h"
+
+namespace viewsphere {
+namespace {
+namespace fs = std::filesystem;
+using testing_util::PointLabel;
+
+class ModelScreenTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string((fs::temp_directory_path() / ("vs_model_screen_" + std::to_string(::getpid()))).string());
+    fs::remove_all(*root_);
+    const SyntheticSessionOptions options = SmallSessionOptions(320, 240, 300.0, 12, 6, 1500);
+    StatusOr<SyntheticSession> made = MakeDefaultSyntheticSession(*root_ + "/session", options);
+    ASSERT_TRUE(made.ok()) << made.status().ToString();
+    truth_ = new SyntheticSessionTruth(made->truth);
+    testing_util::LabelledCloudOptions cloud_options;
+    cloud_options.object_samples = 20000;
+    cloud_options.scene_samples = 30000;
+    labelled_ = new testing_util::LabelledCloud(
+        testing_util::MakeLabelledCloud(*made->world, truth_->model_from_world, cloud_options));
+    ASSERT_TRUE(WriteCloudPly(*root_ + "/session/dense/fused.ply", labelled_->cloud).ok());
+    StatusOr<std::unique_ptr<HeadlessGui>> gui = MakeHeadlessGui();
+    ASSERT_TRUE(gui.ok()) << gui.status().ToString();
+    gui_ = gui->release();
+  }
+  static void TearDownTestSuite() {
+    delete gui_;
+    fs::remove_all(*root_);
+    delete root_;
+    delete truth_;
+    delete labelled_;
+  }
+  void SetUp() override {
+    dir_ = *root_ + "/" + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    fs::remove_all(dir_);
+    fs::copy(*root_ + "/session", dir_, fs::copy_options::recursive);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::unique_ptr<ModelScreen> Open(ModelScreenOptions options = {}) {
+    options.viewsphere_binary = viewsphere_test::ViewsphereArgv({}).front();
+    StatusOr<std::unique_ptr<ModelScreen>> screen =
+        ModelScreen::Open(dir_, options, gui_->layer.get(), gui_->renderer.get());
+    EXPECT_TRUE(screen.ok()) << screen.status().ToString();
+    if (!screen.ok()) return nullptr;
+    Draw(screen->get(), Hover(Eigen::Vector2d(-1, -1)));
+    return std::move(*screen);
+  }
+  static GuiInput Hover(const Eigen::Vector2d& p) {
+    GuiInput input;
+    input.mouse_x = static_cast<float>(p.x());
+    input.mouse_y = static_cast<float>(p.y());
+    return input;
+  }
+  static cv::Mat Draw(ModelScreen* screen, const GuiInput& input) {
+    StatusOr<ModelScreen::Frame> frame = screen->Draw(input, 1280, 720);
+    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+    return frame.ok() ? frame->image : cv::Mat();
+  }
+  static void Keys(ModelScreen* screen, const std::string& keys) {
+    GuiInput input = Hover(Eigen::Vector2d(-1, -1));
+    input.keys = keys;
+    Draw(screen, input);
+  }
+  static void Drag(ModelScreen* screen, const std::vector<Eigen::Vector2d>& path, int button = 0) {
+    Draw(screen, Hover(path.front()));
+    for (const Eigen::Vector2d& p : path) {
+      GuiInput input = Hover(p);
+      input.mouse_down[button] = true;
+      Draw(screen, input);
+    }
+    Draw(screen, Hover(path.back()));
+  }
+  static void Click(ModelScreen* screen, const Eigen::Vector2d& p) { Drag(screen, {p}); }
+  static void ClickButton(ModelScreen* screen, const std::string& label) {
+    for (const auto& [name, box] : screen->layout().buttons)
+      if (name == label) return Click(screen, box.center());
+    ADD_FAILURE() << "no button " << label;
+  }
+  // Window pixels of a model point as the last frame drew it.
+  static std::optional<Eigen::Vector2d> PixelOf(const ModelScreen& screen, const Eigen::Vector3d& x) {
+    std::optional<Eigen::Vector2d> p = screen.layout().view.Project(x);
+    if (p) *p += screen.layout().viewport.min();
+    return p;
+  }
+  static std::set<size_t> Removed(const ModelScreen& screen) {
+    std::set<size_t> all;
+    for (size_t i = 0; i < labelled_->cloud.points_.size(); ++i) all.insert(i);
+    for (size_t i : screen.editor()->KeptIndices()) all.erase(i);
+    return all;
+  }
+  // The point of `label` farthest along image x (direction -1 or +1) among
+  // those that no other point hides (none within 3 px drawn nearer by more
+  // than 2 mm); the cloud's size when there is none.
+  // Whether another point is drawn in front of point i (within 3 px of its
+  // pixel, nearer by more than 2 mm).
+  static bool Hidden(const ModelScreen& screen, size_t i) {
+    const auto& points = labelled_->cloud.points_;
+    const Rigid3d cam_from_model = screen.layout().view.CamFromWorld();
+    const double slack = 0.002 * truth_->model_from_world.scale;
+    const std::optional<Eigen::Vector2d> p = PixelOf(screen, points[i]);
+    if (!p) return true;
+    const double depth = (cam_from_model * points[i]).z();
+    for (size_t j = 0; j < points.size(); ++j) {
+      const std::optional<Eigen::Vector2d> q = PixelOf(screen, points[j]);
+      if (q && (*q - *p).norm() <= 3.0 && (cam_from_model * points[j]).z() < depth - slack) return true;
+    }
+    return false;
+  }
+  // The point of `label` farthest along image x (direction -1 or +1) among
+  // those nothing hides; the cloud's size when there is none.
+  static size_t VisibleExtreme(const ModelScreen& screen, PointLabel label, double direction) {
+    const auto& points = labelled_->cloud.points_;
+    std::vector<std::pair<double, size_t>> order;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (labelled_->labels[i] != label) continue;
+      const std::optional<Eigen::Vector2d> p = PixelOf(screen, points[i]);
+      if (p && screen.layout().viewport.contains(*p)) order.emplace_back(-direction * p->x(), i);
+    }
+    std::sort(order.begin(), order.end());
+    for (const auto& [key, i] : order)
+      if (!Hidden(screen, i)) return i;
+    return points.size();
+  }
+  // `viewsphere clean` of the session with the GUI's edit list: its point count.
+  size_t CleanWithEdits(const std::string& edits) {
+    const viewsphere_test::RunResult r =
+        viewsphere_test::RunViewsphere({"clean", dir_, "--edits", edits}, viewsphere_test::WithTimeout(300));
+    EXPECT_EQ(r.exit_code, 0) << viewsphere_test::Describe(r);
+    StatusOr<open3d::geometry::PointCloud> cleaned = ReadCloudPly(dir_ + "/dense/cleaned.ply");
+    EXPECT_TRUE(cleaned.ok()) << cleaned.status().ToString();
+    return cleaned.ok() ? cleaned->points_.size() : 0;
+  }
+
+  static std::string* root_;
+  static SyntheticSessionTruth* truth_;
+  static testing_util::LabelledCloud* labelled_;
+  static HeadlessGui* gui_;
+  std::string dir_;
+};
+std::string* ModelScreenTest::root_ = nullptr;
+SyntheticSessionTruth* ModelScreenTest::truth_ = nullptr;
+testing_util::LabelledCloud* ModelScreenTest::labelled_ = nullptr;
+HeadlessGui* ModelScreenTest::gui_ = nullptr;
+
+TEST_F(ModelScreenTest, TheViewerShowsTheLayersOrbitsZoomsAndThinsThePointsOnlyWhileMoving) {
+  ModelScreenOptions options;
+  options.moving_points = 5000;
+  std::unique_ptr<ModelScreen> screen = Open(options);
+  ASSERT_TRUE(screen);
+  const size_t n = labelled_->cloud.points_.size();
+  EXPECT_EQ(screen->layer(), ModelLayer::kCleaned);
+  EXPECT_EQ(screen->points_drawn(), n);
+  // Every object point's pixel is drawn (not the background), seen from the default view.
+  const cv::Mat image = Draw(screen.get(), Hover(Eigen::Vector2d(-1, -1)));
+  int on_cloud = 0, tried = 0;
+  for (size_t i = 0; i < n && tried < 200; i += 97) {
+    if (labelled_->labels[i] != PointLabel::kObject) continue;
+    const std::optional<Eigen::Vector2d> p = PixelOf(*screen, labelled_->cloud.points_[i]);
+    if (!p || !screen->layout().viewport.contains(*p)) continue;
+    ++tried;
+    const cv::Vec3b bgr = image.at<cv::Vec3b>(static_cast<int>(p->y()), static_cast<int>(p->x()));
+    on_cloud += std::abs(bgr[0] - 36) + std::abs(bgr[1] - 31) + std::abs(bgr[2] - 31) > 30 ? 1 : 0;
+  }
+  ASSERT_GT(tried, 50);
+  EXPECT_GT(on_cloud, 0.8 * tried) << on_cloud << " of " << tried;
+
+  // Orbit by left drag: fewer points while moving, all once still.
+  const double azimuth = screen->orbit().azimuth_deg;
+  const Eigen::Vector2d c = screen->layout().viewport.center();
+  Draw(screen.get(), Hover(c));
+  for (int i = 0; i <= 10; ++i) {
+    GuiInput input = Hover(c + Eigen::Vector2d(10.0 * i, 0));
+    input.mouse_down[0] = true;
+    Draw(screen.get(), input);
+  }
+  EXPECT_LE(screen->points_drawn(), 5001u);
+  EXPECT_NEAR(screen->orbit().azimuth_deg, azimuth - 0.4 * 100.0, 1e-6);
+  for (int i = 0; i < 12; ++i) Draw(screen.get(), Hover(c + Eigen::Vector2d(100, 0)));
+  EXPECT_EQ(screen->points_drawn(), n);
+  // The wheel zooms; the axis views look along the object frame's axes.
+  GuiInput wheel = Hover(c);
+  wheel.wheel = 2.0f;
+  Draw(screen.get(), wheel);
+  EXPECT_NEAR(screen->orbit().zoom, 1.15 * 1.15, 1e-6);
+  Keys(screen.get(), "Z");
+  EXPECT_GT(screen->orbit().elevation_deg, 88.0);
+  // The sparse layer: the model's points.
+  Keys(screen.get(), "1");
+  EXPECT_EQ(screen->layer(), ModelLayer::kSparse);
+  EXPECT_EQ(screen->points_drawn(), screen->layers().model.points3D.size());
+}
+
+TEST_F(ModelScreenTest, TheToolsRemoveWhatTheyMarkAndCleanReplaysTheGuisEditList) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  const auto& points = labelled_->cloud.points_;
+  const size_t n = points.size();
+
+  // 1. Delete box: the default box, dragged 40 px right, removes exactly the points inside it.
+  Keys(screen.get(), "b");
+  const Eigen::Vector3d before = screen->box().center;
+  const Eigen::Vector2d c = screen->layout().viewport.center();
+  Drag(screen.get(), {c, c + Eigen::Vector2d(20, 0), c + Eigen::Vector2d(40, 0)});
+  EXPECT_GT((screen->box().center - before).norm(), 0.0);
+  const DeleteBoxEdit box = screen->box();
+  Keys(screen.get(), "\n");
+  std::set<size_t> inside_box;
+  const Eigen::Matrix3d box_from_model = box.rotation.normalized().toRotationMatrix().transpose();
+  for (size_t i = 0; i < n; ++i)
+    if (((box_from_model * (points[i] - box.center)).cwiseAbs().array() <= box.half_size.array()).all())
+      inside_box.insert(i);
+  ASSERT_GT(inside_box.size(), 100u);
+  EXPECT_EQ(Removed(*screen), inside_box);
+
+  // 2. Lasso delete: a triangle dragged on the view removes every remaining point
+  // that projects inside it, through the whole depth.
+  Keys(screen.get(), "l");
+  const Eigen::AlignedBox2d vp = screen->layout().viewport;
+  const ViewCamera view = screen->layout().view;
+  const std::vector<Eigen::Vector2d> lasso = {vp.min() + Eigen::Vector2d(40, 40), vp.min() + Eigen::Vector2d(260, 60),
+                                              vp.min() + Eigen::Vector2d(120, 300)};
+  Drag(screen.get(), {lasso[0], lasso[1], lasso[2], lasso[0] + Eigen::Vector2d(1, 1)});
+  std::set<size_t> expected = inside_box;
+  auto inside_triangle = [&](const Eigen::Vector2d& p) {
+    auto side = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& q) {
+      return (b - a).x() * (q - a).y() - (b - a).y() * (q - a).x();
+    };
+    const double s0 = side(lasso[0], lasso[1], p), s1 = side(lasso[1], lasso[2], p), s2 = side(lasso[2], lasso[0], p);
+    return (s0 > 2 && s1 > 2 && s2 > 2) || (s0 < -2 && s1 < -2 && s2 < -2);  // clear of the edges
+  };
+  size_t lasso_removed = 0;
+  for (size_t i = 0; i < n; ++i) {
+    std::optional<Eigen::Vector2d> p = view.Project(points[i]);
+    if (p && inside_triangle(*p + vp.min()) && !inside_box.count(i)) {
+      expected.insert(i);
+      ++lasso_removed;
+    }
+  }
+  ASSERT_GT(lasso_removed, 50u);
+  const std::set<size_t> removed = Removed(*screen);
+  for (size_t i : expected) EXPECT_TRUE(removed.count(i)) << "point " << i << " should be gone";
+  // Points near the lasso's edges may go either way; nothing far outside goes.
+  EXPECT_LE(removed.size(), expected.size() + 0.02 * n);
+
+  // 3. Delete plane through three picked table points (and everything below it).
+  Keys(screen.get(), "p");
+  std::vector<size_t> table_targets;
+  Eigen::Vector3d object_center = Eigen::Vector3d::Zero();
+  size_t object_count = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (labelled_->labels[i] == PointLabel::kObject) {
+      object_center += points[i];
+      ++object_count;
+    }
+  object_center /= static_cast<double>(object_count);
+  // Table points in front of the object as seen, far apart in the image.
+  const Rigid3d cam_from_model = screen->layout().view.CamFromWorld();
+  const std::vector<Eigen::Vector2d> wanted = {vp.min() + Eigen::Vector2d(0.2 * vp.sizes().x(), 0.85 * vp.sizes().y()),
+                                               vp.min() + Eigen::Vector2d(0.5 * vp.sizes().x(), 0.95 * vp.sizes().y()),
+                                               vp.min() + Eigen::Vector2d(0.8 * vp.sizes().x(), 0.85 * vp.sizes().y())};
+  for (const Eigen::Vector2d& w : wanted) {
+    std::vector<std::pair<double, size_t>> by_distance;
+    for (size_t i = 0; i < n; ++i) {
+      if (labelled_->labels[i] != PointLabel::kTable || removed.count(i)) continue;
+      if ((cam_from_model * points[i]).z() > (cam_from_model * object_center).z()) continue;  // behind the object
+      const std::optional<Eigen::Vector2d> p = PixelOf(*screen, points[i]);
+      if (p) by_distance.emplace_back((*p - w).norm(), i);
+    }
+    std::sort(by_distance.begin(), by_distance.end());
+    size_t best = n;
+    for (const auto& [d, i] : by_distance)
+      if (!Hidden(*screen, i)) {
+        best = i;
+        break;
+      }
+    ASSERT_LT(best, n);
+    table_targets.push_back(best);
+    Click(screen.get(), *PixelOf(*screen, points[best]));
+  }
+  ASSERT_TRUE(screen->plane().has_value()) << screen->message();
+  // The plane is the table's (world z = 0), its normal toward the object, and
+  // passes through the picks.
+  const Eigen::Vector3d table_normal = truth_->model_from_world.rotation * Eigen::Vector3d::UnitZ();
+  EXPECT_GT(screen->plane()->plane.head<3>().normalized().dot(table_normal), std::cos(0.5 * 3.14159265 / 180.0));
+  for (size_t t : table_targets)
+    EXPECT_LT(std::abs(screen->plane()->plane.head<3>().dot(points[t]) + screen->plane()->plane[3]),
+              0.002 * truth_->model_from_world.scale);
+  Keys(screen.get(), "\n");
+  const std::vector<size_t> kept = screen->editor()->KeptIndices();
+  const std::vector<double> share = testing_util::KeptShareByLabel(labelled_->labels, kept);
+  EXPECT_LT(share[static_cast<int>(PointLabel::kTable)], 0.1) << "table kept";
+  EXPECT_GT(share[static_cast<int>(PointLabel::kObject)], 0.5) << "object kept";
+  const size_t after_three = screen->editor()->num_points();
+  ASSERT_EQ(screen->editor()->applied().size(), 3u);
+
+  // Undo three times: every point back; redo three times: the same cloud.
+  Keys(screen.get(), "z");
+  Keys(screen.get(), "z");
+  Keys(screen.get(), "z");
+  EXPECT_EQ(screen->editor()->num_points(), n);
+  EXPECT_FALSE(screen->editor()->CanUndo());
+  Keys(screen.get(), "y");
+  Keys(screen.get(), "y");
+  Keys(screen.get(), "y");
+  EXPECT_EQ(screen->editor()->KeptIndices(), kept);
+
+  // The GUI's edit list through `viewsphere clean --edits` gives the same cloud.
+  ASSERT_TRUE(screen->SaveEdits().ok());
+  EXPECT_EQ(CleanWithEdits(dir_ + "/dense/edits.json"), after_three);
+  // ... and a list written by hand with the same box, lasso and plane does too.
+  StatusOr<std::vector<CloudEdit>> saved = ReadEditList(dir_ + "/dense/edits.json");
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->size(), 3u);
+  const PolygonEdit& polygon = std::get<PolygonEdit>((*saved)[1]);
+  const DeletePlaneEdit& plane = std::get<DeletePlaneEdit>((*saved)[2]);
+  PolygonEdit by_hand;
+  by_hand.view = PolygonView{view.CamFromWorld(), view.FocalPx(), Eigen::Vector2d(0.5 * view.width, 0.5 * view.height)};
+  by_hand.polygon_px = polygon.polygon_px;
+  ASSERT_TRUE(WriteEditList(dir_ + "/by_hand.json", {box, by_hand, plane}).ok());
+  EXPECT_EQ(CleanWithEdits(dir_ + "/by_hand.json"), after_three);
+}
+
+TEST_F(ModelScreenTest, TheTwoPointMeasureReadsTheTrueDistanceWithinOnePercent) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  EXPECT_FALSE(screen->layers().scale.has_value());
+  // The Measure step writes measure.json (EXIF scale); the screen reloads it.
+  ClickButton(screen.get(), "Measure");
+  EXPECT_TRUE(screen->steps().running() || screen->steps().progress().finished == 1);
+  ASSERT_TRUE(const_cast<StepRunner&>(screen->steps()).Wait().ok()) << screen->steps().progress().last_line;
+  Draw(screen.get(), Hover(Eigen::Vector2d(-1, -1)));
+  ASSERT_TRUE(screen->layers().scale.has_value()) << screen->message();
+
+  // Two object points far apart in the view that nothing hides: the leftmost
+  // and rightmost of those with no point drawn nearer within 3 px.
+  const auto& points = labelled_->cloud.points_;
+  const size_t left = VisibleExtreme(*screen, PointLabel::kObject, -1.0);
+  const size_t right = VisibleExtreme(*screen, PointLabel::kObject, 1.0);
+  ASSERT_LT(left, points.size());
+  ASSERT_LT(right, points.size());
+  Keys(screen.get(), "m");
+  Click(screen.get(), *PixelOf(*screen, points[left]));
+  Click(screen.get(), *PixelOf(*screen, points[right]));
+  const Measurement& m = screen->measurement();
+  ASSERT_EQ(m.picks.size(), 2u) << screen->message();
+  ASSERT_TRUE(m.distance_mm.has_value());
+  const double true_mm = (points[right] - points[left]).norm() / truth_->model_from_world.scale * 1000.0;
+  EXPECT_NEAR(*m.distance_mm, true_mm, 0.01 * true_mm);
+  EXPECT_GT(m.sigma_mm, 0.0);
+  // The picks are the points clicked (within a couple of millimetres).
+  EXPECT_LT((m.picks[0] - points[left]).norm() / truth_->model_from_world.scale, 0.003);
+  EXPECT_LT((m.picks[1] - points[right]).norm() / truth_->model_from_world.scale, 0.003);
+}
+
+TEST_F(ModelScreenTest, AStepRunsBesideTheScreenAndCancelKeepsWhatWasSaved) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  const std::string fused = dir_ + "/dense/fused.ply";
+  const auto size_before = fs::file_size(fused);
+  const auto time_before = fs::last_write_time(fused);
+  ClickButton(screen.get(), "Dense");
+  ASSERT_TRUE(screen->steps().running()) << screen->message();
+  // The screen keeps drawing while the step runs; its lines reach the screen.
+  int frames = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < std::chrono::seconds(3) && screen->steps().running()) {
+    Draw(screen.get(), Hover(Eigen::Vector2d(-1, -1)));
+    ++frames;
+  }
+  ASSERT_TRUE(screen->steps().running()) << "dense ended within 3 s: " << screen->steps().progress().last_line;
+  EXPECT_GE(frames, 5);
+  ClickButton(screen.get(), "Cancel");
+  const Status outcome = const_cast<StepRunner&>(screen->steps()).Wait();
+  EXPECT_EQ(outcome.code(), StatusCode::kCancelled) << outcome.ToString();
+  Draw(screen.get(), Hover(Eigen::Vector2d(-1, -1)));
+  EXPECT_NE(screen->message().find("dense did not finish"), std::string::npos) << screen->message();
+  EXPECT_EQ(fs::file_size(fused), size_before);
+  EXPECT_EQ(fs::last_write_time(fused), time_before);
+  // Nothing left running, and the next step starts.
+  ClickButton(screen.get(), "Measure");
+  EXPECT_TRUE(const_cast<StepRunner&>(screen->steps()).Wait().ok());
+}
+
+TEST(StepRunnerTest, ProgressLinesGiveTheFraction) {
+  EXPECT_DOUBLE_EQ(*ProgressFraction("dense: view 12/40 depth map"), 0.3);
+  EXPECT_DOUBLE_EQ(*ProgressFraction("fusion 35%"), 0.35);
+  EXPECT_FALSE(ProgressFraction("loading the model").has_value());
+  EXPECT_FALSE(ProgressFraction("date 2026/12").has_value());  // 2026 > 12: not progress
+}
+
+}  // namespace
+}  // namespace viewsphere
