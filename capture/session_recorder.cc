@@ -355,6 +355,16 @@ RecordSummary RecordShots(const RecordOptions& options, const SourceRegistry& re
 
     const QualityReport report = gate.Evaluate(frame.image);
     const int64_t clock_ns = replay ? frame.timestamp_ns : SteadyNowNs();
+    // A key pressed while this frame was awaited is for this frame, not the next
+    // one (a frame interval less from key to shot).
+    if (options.keys) {
+      const RecordKey key = events.poll_key();
+      if (key == RecordKey::kQuit) {
+        summary.interrupted = true;
+        break;
+      }
+      if (key == RecordKey::kShoot) due = true;
+    }
     if (!options.keys && events.shot_due)
       due = events.shot_due(frame);
     else if (!options.keys)

@@ -356,7 +356,32 @@ TEST(SessionRecorderTest, KeysShootOnlyWhenPressed) {
   EXPECT_TRUE(summary.status.ok()) << summary.status.ToString();
   EXPECT_TRUE(summary.interrupted);
   EXPECT_EQ(summary.shots_saved, 2);
-  EXPECT_GE(summary.frames_seen, 5);
+  EXPECT_GE(summary.frames_seen, 3);  // the keys are read before and after each frame
+}
+
+// A key pressed while the recorder waited for a frame shoots that frame, not
+// the one after it (key to shot: one camera frame less).
+TEST(SessionRecorderTest, AKeyPressedWhileAFrameIsAwaitedShootsThatFrame) {
+  TempDir tmp;
+  std::deque<Step> script;
+  for (int i = 0; i < 4; ++i) script.push_back(FrameStep(Sharp(0)));
+  SourceRegistry registry = ScriptedRegistry(script);
+  RecordOptions options = Options("live:cam", tmp.Sub("s"));
+  options.keys = true;
+  // Before frame 1: nothing; while it was awaited: shoot; then quit.
+  std::deque<RecordKey> keys = {RecordKey::kNone, RecordKey::kShoot, RecordKey::kQuit};
+  Captured out;
+  RecordEvents events = out.Events();
+  events.poll_key = [&keys] {
+    if (keys.empty()) return RecordKey::kNone;
+    RecordKey k = keys.front();
+    keys.pop_front();
+    return k;
+  };
+  RecordSummary summary = RecordShots(options, registry, events);
+  EXPECT_TRUE(summary.status.ok()) << summary.status.ToString();
+  EXPECT_EQ(summary.shots_saved, 1);
+  EXPECT_EQ(summary.frames_seen, 1);
 }
 
 TEST(SessionRecorderTest, ReplayIntervalCountsFrameTimestamps) {

@@ -529,7 +529,7 @@ ShotRecord ShotFromJson(const nlohmann::json& j, const std::string& path) {
   const std::string status = GetString(j, path, "status");
   std::optional<ShotStatus> parsed = ParseShotStatus(status);
   if (!parsed)
-    BadField(FieldPath(path, "status"), "one of \"captured\", \"rejected\", \"registered\", \"failed\"", status);
+    BadField(FieldPath(path, "status"), "one of \"captured\", \"rejected\", \"registered\", \"failed\", \"removed\"", status);
   s.status = *parsed;
   s.reason = GetString(j, path, "reason", "");
   s.source_name = GetString(j, path, "source_name", "");
@@ -601,7 +601,7 @@ void ApplyEntry(const nlohmann::json& entry, std::map<int, ShotRecord>* shots) {
     if (it == shots->end()) throw std::runtime_error("sets the status of unknown shot " + std::to_string(id));
     const std::string name = GetString(entry, "", "status");
     std::optional<ShotStatus> status = ParseShotStatus(name);
-    if (!status) BadField("status", "one of \"captured\", \"rejected\", \"registered\", \"failed\"", name);
+    if (!status) BadField("status", "one of \"captured\", \"rejected\", \"registered\", \"failed\", \"removed\"", name);
     it->second.status = *status;
     it->second.reason = GetString(entry, "", "reason", "");
   } else {
@@ -938,12 +938,14 @@ const char* ShotStatusName(ShotStatus status) {
     case ShotStatus::kRejected: return "rejected";
     case ShotStatus::kRegistered: return "registered";
     case ShotStatus::kFailed: return "failed";
+    case ShotStatus::kRemoved: return "removed";
   }
   return "unknown";
 }
 
 std::optional<ShotStatus> ParseShotStatus(const std::string& name) {
-  for (ShotStatus s : {ShotStatus::kCaptured, ShotStatus::kRejected, ShotStatus::kRegistered, ShotStatus::kFailed})
+  for (ShotStatus s : {ShotStatus::kCaptured, ShotStatus::kRejected, ShotStatus::kRegistered, ShotStatus::kFailed,
+                       ShotStatus::kRemoved})
     if (name == ShotStatusName(s)) return s;
   return std::nullopt;
 }

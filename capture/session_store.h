@@ -98,10 +98,15 @@ struct SessionHeader {
 };
 
 // What happened to a shot. The recorder writes kCaptured (or kRejected when
-// it keeps rejected frames); reconstruction later sets the others.
-enum class ShotStatus { kCaptured, kRejected, kRegistered, kFailed };
-const char* ShotStatusName(ShotStatus status);  // "captured", "rejected", "registered", "failed"
+// it keeps rejected frames); reconstruction later sets the others. kRemoved:
+// the person took the shot back out (Undo); its file stays, it is never fed
+// to the SfM again. A session holding one is refused by a viewsphere older
+// than kRemoved, naming the field, rather than silently reconstructed with it.
+enum class ShotStatus { kCaptured, kRejected, kRegistered, kFailed, kRemoved };
+const char* ShotStatusName(ShotStatus status);  // "captured", "rejected", "registered", "failed", "removed"
 std::optional<ShotStatus> ParseShotStatus(const std::string& name);
+// The reason recorded with kRemoved when the person removed the shot.
+inline constexpr const char* kRemovedByPersonReason = "removed by the person";
 
 // The quality gate's numbers for a shot (see capture/quality_gate.h).
 struct ShotQuality {

@@ -672,6 +672,36 @@ TEST(SessionStoreTest, StatusUpdatesAndHeaderPersist) {
   EXPECT_TRUE(VerifySession(dir).problems.empty());
 }
 
+TEST(SessionStoreTest, RemovedShotsAreReadBackFromJournalAndManifestWithTheirFile) {
+  TempDir tmp;
+  const std::string dir = tmp.Sub("s");
+  {
+    auto store = MustCreate(dir);
+    ASSERT_TRUE(store);
+    ASSERT_TRUE(store->AddShot(TestShot(1)).ok());
+    ASSERT_TRUE(store->AddShot(TestShot(2)).ok());
+    ASSERT_TRUE(store->UpdateShotStatus(2, ShotStatus::kRemoved, kRemovedByPersonReason).ok());
+    ASSERT_TRUE(store->Close().ok());
+  }
+  SessionSnapshot snap = VerifySession(dir);
+  ASSERT_TRUE(snap.status().ok()) << snap.status().ToString();
+  ASSERT_EQ(snap.shots.size(), 2u);
+  EXPECT_EQ(snap.shots[1].status, ShotStatus::kRemoved);
+  EXPECT_EQ(snap.shots[1].reason, "removed by the person");
+  {
+    auto store = MustOpen(dir);
+    ASSERT_TRUE(store);
+    EXPECT_EQ(store->shots()[1].status, ShotStatus::kRemoved);
+    EXPECT_EQ(store->next_shot_id(), 3) << "a removed shot keeps its id";
+    ASSERT_TRUE(store->Close().ok());
+  }
+  const nlohmann::json m = nlohmann::json::parse(ReadText(dir + "/session.json"));
+  EXPECT_EQ(m["shots"][1]["status"], "removed");
+  EXPECT_TRUE(fs::is_regular_file(dir + "/" + ShotFileName(2)));
+  EXPECT_EQ(ParseShotStatus("removed"), ShotStatus::kRemoved);
+  EXPECT_STREQ(ShotStatusName(ShotStatus::kRemoved), "removed");
+}
+
 TEST(SessionStoreTest, CreateRefusesExistingAndReusesInterruptedCreation) {
   TempDir tmp;
   const std::string dir = MakeThreeShotSession(tmp, "s");

@@ -415,4 +415,30 @@ Status CaptureLoop::Finish(const std::string& model_dir) {
   return Status::Ok();
 }
 
+LoopSnapshot CaptureLoop::Snapshot() const {
+  LoopSnapshot snapshot;
+  snapshot.report = report_;
+  snapshot.num_registered = NumRegistered();
+  snapshot.complete = Complete();
+  snapshot.finished = Finished();
+  // The engine has no camera before its first shot (and no model without it).
+  if (!sfm_.HasModel()) return snapshot;
+  snapshot.camera = sfm_.Intrinsics().current;
+  auto preview = std::make_shared<ModelPreview>();
+  const SparseModel& model = sfm_.model();
+  const size_t n = model.points3D.size();
+  const size_t stride = std::max<size_t>(1, (n + LoopSnapshot::kMaxPreviewPoints - 1) / LoopSnapshot::kMaxPreviewPoints);
+  preview->points.reserve(n / stride + 1);
+  preview->colors.reserve(n / stride + 1);
+  size_t i = 0;
+  for (const auto& [id, point] : model.points3D) {
+    if (i++ % stride != 0) continue;
+    preview->points.push_back(point.xyz);
+    preview->colors.emplace_back(point.rgb[0] / 255.0f, point.rgb[1] / 255.0f, point.rgb[2] / 255.0f);
+  }
+  for (const auto& [id, image] : model.images) preview->cam_from_world.push_back(image.cam_from_world);
+  snapshot.model = std::move(preview);
+  return snapshot;
+}
+
 }  // namespace viewsphere

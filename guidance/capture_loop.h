@@ -15,6 +15,7 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -111,12 +112,23 @@ struct ShotOutcome {
 // What the loop says after a shot, copied on the thread that runs the loop so
 // that another thread can show it: CaptureLoop is not thread-safe, and while
 // a ShotWorker processes the next shot the loop's report is changing.
+// The model as a screen draws it: a regular stride of its points (at most
+// LoopSnapshot::kMaxPreviewPoints) and every registered image's pose.
+struct ModelPreview {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector3f> colors;        // RGB in [0, 1]
+  std::vector<Rigid3d> cam_from_world;        // registered images
+};
+
 struct LoopSnapshot {
+  static constexpr size_t kMaxPreviewPoints = 20000;
   GuidanceReport report;  // frame, faces, verdict, hint
   int num_registered = 0;
   bool complete = false;  // CaptureLoop::Complete()
   bool finished = false;  // CaptureLoop::Finished()
   CameraIntrinsics camera;  // the engine's intrinsics now, once it has a model (the screen projects with them)
+  // The model's points and cameras now (null before there is a model).
+  std::shared_ptr<const ModelPreview> model;
 };
 
 class CaptureLoop {
@@ -145,11 +157,7 @@ class CaptureLoop {
   bool Finished() const { return report_.hint.kind == HintKind::kComplete; }
   int NumRegistered() const { return sfm_.NumRegistered(); }
   // A copy of the above, for another thread.
-  LoopSnapshot Snapshot() const {
-    // The engine has no camera before its first shot (and no model without it).
-    return {report_, NumRegistered(), Complete(), Finished(),
-            sfm_.HasModel() ? sfm_.Intrinsics().current : CameraIntrinsics()};
-  }
+  LoopSnapshot Snapshot() const;
   int NumShots() const { return static_cast<int>(shots_.size()); }
   const IncrementalSfm& sfm() const { return sfm_; }
   const GuidanceState& guidance_state() const { return state_; }

@@ -125,7 +125,8 @@ ExaminationResult OnShotRegistered(const ReconstructionView& view, image_id_t im
   Hint again = hint != nullptr ? *hint : StartHint(state->shots_taken, state->travel_direction, 1.0, options.hints);
   std::string reasons;
   for (const ExaminationResult::Finding& finding : result.findings) reasons += (reasons.empty() ? "" : "; ") + finding.message;
-  again.message = "Shot rejected: " + reasons + ". " + again.message;
+  if (again.move_message.empty()) again.move_message = again.message;
+  again.message = "Shot rejected: " + reasons + ". " + again.move_message;
   state->pending_hint = again;
   return result;
 }

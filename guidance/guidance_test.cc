@@ -107,6 +107,15 @@ TEST(GuidanceTest, FailureThenRegistrationAndRejection) {
   ASSERT_TRUE(state.pending_hint.has_value());
   EXPECT_THAT(state.pending_hint->message, StartsWith("Shot rejected: the camera was held upside down"));
   session.cameras.pop_back();
+  // Taken again for that hint and upside down again: the reason is said once, not stacked.
+  NoteShotTaken(6, *state.pending_hint, &state);
+  session.cameras.push_back(CameraAt({75, 20, 4, 180}));
+  EXPECT_FALSE(OnShotRegistered(ViewWithLastId(session, 6), 6, options, &state).accepted);
+  session.cameras.pop_back();
+  ASSERT_TRUE(state.pending_hint.has_value());
+  const std::string& again = state.pending_hint->message;
+  EXPECT_THAT(again, StartsWith("Shot rejected: the camera was held upside down"));
+  EXPECT_EQ(again.find("Shot rejected", 1), std::string::npos) << again;
   // Shot 6 registers upright: accepted, failures reset.
   NoteShotTaken(6, *state.pending_hint, &state);
   session.cameras.push_back(CameraAt({75, 20, 4, 0}));

@@ -77,6 +77,9 @@ struct Hint {
   int target_face = -1;           // kReplenish: the face it fills
   bool intermediate = false;      // kReplenish: a waypoint toward a face more than max_step away
   std::string message;            // plain words for the person
+  // The move in words without what went wrong before it ("Shot rejected:
+  // ..."), so that a hint repeated after a rejection says the reason once.
+  std::string move_message;
 };
 
 // A registered shot in the object frame, in capture order.

@@ -25,6 +25,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <set>
 #include <sstream>
 #include <string>
@@ -330,5 +331,40 @@ inline ChildProcess StartViewsphere(const std::vector<std::string>& args, const 
   return ChildProcess(ViewsphereArgv(args), ViewsphereOptions(options));
 }
 #endif
+
+// A virtual X server of the test's own for the window's tests (xvfb-run's
+// clean-up can fail after the command and replace its exit status).
+class VirtualDisplay {
+ public:
+  bool Start() {
+    for (int n = 90; n < 140; ++n) {
+      if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) || fs::exists("/tmp/.X" + std::to_string(n) + "-lock"))
+        continue;
+      server_ = std::make_unique<ChildProcess>(
+          std::vector<std::string>{"Xvfb", ":" + std::to_string(n), "-screen", "0", "1280x720x24", "-nolisten", "tcp"},
+          WithTimeout(600));
+      for (int wait = 0; wait < 100; ++wait) {
+        if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n))) {
+          display_ = ":" + std::to_string(n);
+          return true;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      server_.reset();
+    }
+    return false;
+  }
+  ~VirtualDisplay() {
+    if (server_) {
+      server_->Signal(SIGTERM);
+      server_->Wait();
+    }
+  }
+  const std::string& display() const { return display_; }
+
+ private:
+  std::unique_ptr<ChildProcess> server_;
+  std::string display_;
+};
 
 }  // namespace viewsphere_test

@@ -138,6 +138,11 @@ std::shared_ptr<const LiveLocalizer::Index> LiveLocalizer::Snapshot() const {
 
 bool LiveLocalizer::HasIndex() const { return Snapshot() != nullptr; }
 
+void LiveLocalizer::Clear() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  index_.reset();
+}
+
 uint64_t LiveLocalizer::IndexVersion() const {
   const std::shared_ptr<const Index> index = Snapshot();
   return index ? index->version : 0;
@@ -218,7 +223,7 @@ Status LiveLocalizer::Update(const IncrementalSfm& sfm) {
 
   const double seconds = SecondsSince(start);
   std::lock_guard<std::mutex> lock(mutex_);
-  index->version = (index_ ? index_->version : 0) + 1;
+  index->version = ++last_version_;
   index_ = std::move(index);
   last_update_s_ = seconds;
   return Status::Ok();

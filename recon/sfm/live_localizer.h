@@ -117,6 +117,10 @@ class LiveLocalizer {
   // kFailedPrecondition when the engine has no model yet (the index is left
   // as it was). Call on the engine's thread.
   Status Update(const IncrementalSfm& sfm);
+  // Drops the index (the model it was built from is gone, e.g. rebuilt without
+  // a removed shot): Localize then fails as before the first Update. The next
+  // Update's version is still higher than any before.
+  void Clear();
 
   // Localizes one preview frame (8-bit gray or BGR, any size with the shots'
   // aspect ratio) against a snapshot of the current index. Errors:
@@ -142,6 +146,7 @@ class LiveLocalizer {
   const LiveLocalizerOptions options_;
   mutable std::mutex mutex_;  // guards index_ and last_update_s_
   std::shared_ptr<const Index> index_;
+  uint64_t last_version_ = 0;  // of the newest index ever built (guarded by mutex_)
   double last_update_s_ = 0.0;
 };
 

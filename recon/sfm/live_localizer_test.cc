@@ -355,6 +355,14 @@ TEST_F(LiveLocalizerTest, BadInputGivesAClearStatus) {
   ASSERT_TRUE(from_gray.ok());
   EXPECT_TRUE(from_gray->localized) << from_gray->message;
 
+  // Cleared (the model was rebuilt without a removed shot): as before the first Update, and the next
+  // index is still newer than the dropped one.
+  live.Clear();
+  EXPECT_FALSE(live.HasIndex());
+  EXPECT_EQ(live.Localize(frame).status().code(), StatusCode::kFailedPrecondition);
+  ASSERT_TRUE(live.Update(*sfm_).ok());
+  EXPECT_EQ(live.IndexVersion(), 2u);
+
   LiveLocalizerOptions bad;
   bad.max_image_size = 10;
   EXPECT_EQ(bad.Check().code(), StatusCode::kInvalidArgument);

@@ -1,8 +1,8 @@
 // `viewsphere gui --session DIR [--camera URI]`: with a camera, the capture
 // screen in a window (as `capture --gui`), then, after Finish, the model
 // screen of the session; without one, the model screen of a finished
-// session. --screenshots draws offscreen (no display needed) and --script
-// drives it (docs/gui.md).
+// session. --offscreen draws headless (no display needed), --script drives
+// it and --screenshots says where its screenshots go (docs/gui.md).
 #include <cstdio>
 #include <filesystem>
 
@@ -20,26 +20,34 @@ void AddGuiCommand(CLI::App* app, CommandContext* context) {
       "alone, the model screen of that session: sparse/dense/cleaned cloud and mesh with the cameras, orbit\n"
       "(left drag), pan (right drag), zoom (wheel), the cleanup tools (delete plane p, lasso l/k, box b; undo z,\n"
       "redo y) written to SESSION/dense/edits.json, the two-point measure (m) and the steps with progress and\n"
-      "Cancel. Needs a display; --screenshots draws offscreen.");
+      "Cancel. Needs a display; --offscreen draws headless.");
   auto session = std::make_shared<std::string>();
   auto camera = std::make_shared<std::string>();
   auto options = std::make_shared<ModelAppOptions>();
   auto script = std::make_shared<std::string>();
-  auto capture_screenshots = std::make_shared<std::string>();
+  auto capture_script = std::make_shared<std::string>();
+  auto capture_timeout = std::make_shared<double>(LiveScreensOptions().wait_timeout_s);
   cmd->add_option("--session", *session, "session folder (the model screen shows it; with --camera, created)")
       ->required();
   cmd->add_option("--camera", *camera, "capture from this frame source first (URI as for `capture`)");
+  auto offscreen_flag = std::make_shared<bool>(false);
+  cmd->add_flag("--offscreen", *offscreen_flag,
+                "draw headless, no window (no display needed): with --screenshots, model.png or what --script asks");
   cmd->add_option("--screenshots", options->screenshot_dir,
-                  "draw the model screen offscreen into this folder (model.png, or what --script asks)");
+                  "folder for the screenshots a script asks for (read back from the window, or drawn offscreen)");
   cmd->add_option("--script", *script, "GUI script for the model screen (JSON {\"steps\": [...]}, see docs/gui.md)");
   cmd->add_option("--script-timeout", options->wait_timeout_s, "seconds a script's wait may take")
+      ->capture_default_str();
+  cmd->add_option("--capture-script", *capture_script,
+                  "GUI script for the capture screen before it (with --camera; its screenshots go to --screenshots)");
+  cmd->add_option("--capture-script-timeout", *capture_timeout, "seconds a capture script's wait may take")
       ->capture_default_str();
   cmd->add_option("--width", options->width, "window width, pixels")->capture_default_str();
   cmd->add_option("--height", options->height, "window height, pixels")->capture_default_str();
   cmd->add_option("--moving-points", options->screen.moving_points,
                   "points drawn while the view moves (full detail when still); 0 = all")
       ->capture_default_str();
-  cmd->callback([context, session, camera, options, script] {
+  cmd->callback([context, session, camera, options, script, capture_script, capture_timeout, offscreen_flag] {
     if (!script->empty()) {
       StatusOr<std::vector<GuiScriptStep>> steps = ReadGuiScript(*script, GuiScriptScreen::kModel);
       if (!steps.ok()) {
@@ -52,7 +60,7 @@ void AddGuiCommand(CLI::App* app, CommandContext* context) {
       context->exit_code = ReportError(check);
       return;
     }
-    const bool offscreen = !options->screenshot_dir.empty();
+    const bool offscreen = *offscreen_flag;
     if (!camera->empty()) {
       LiveCaptureOptions capture;
       capture.record.camera_uri = *camera;
@@ -60,8 +68,20 @@ void AddGuiCommand(CLI::App* app, CommandContext* context) {
       capture.record.keys = true;
       capture.record.app_options = {{"command", "capture"}};
       LiveScreensOptions screens;
-      const int code = RunCaptureScreens(context, capture, screens, /*window=*/!offscreen, "");
+      screens.screenshot_dir = options->screenshot_dir;
+      screens.wait_timeout_s = *capture_timeout;
+      if (offscreen && capture_script->empty()) {
+        context->exit_code = ReportError(Status(
+            StatusCode::kInvalidArgument,
+            "gui --camera --offscreen draws the capture screen offscreen: give --capture-script to drive it "
+            "(it ends on the script's f), or leave out --offscreen for the window"));
+        return;
+      }
+      const int code = RunCaptureScreens(context, capture, screens, /*window=*/!offscreen, *capture_script);
       if (code != 0) {
+        std::fprintf(stderr, "viewsphere: the capture did not end with a model; the model screen is not opened (the "
+                             "shots are kept in %s: `viewsphere resume` continues it)\n",
+                     session->c_str());
         context->exit_code = code;
         return;
       }

@@ -55,11 +55,11 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path, GuiS
           return Status(StatusCode::kCorrupt, where + ": the model screen waits for idle, steps or any, not '" +
                                                   step.condition + "'");
         if (!model && step.condition != "preview" && step.condition != "shots" && step.condition != "outcomes" &&
-            step.condition != "registered" && step.condition != "model" && step.condition != "complete" &&
-            step.condition != "any")
+            step.condition != "registered" && step.condition != "removals" && step.condition != "model" &&
+            step.condition != "complete" && step.condition != "any")
           return Status(StatusCode::kCorrupt, where +
-                                                  ": wait must be preview, shots, outcomes, registered, model, "
-                                                  "complete or any, not '" + step.condition + "'");
+                                                  ": wait must be preview, shots, outcomes, registered, removals, "
+                                                  "model, complete or any, not '" + step.condition + "'");
         step.at_least = s.value("at_least", 0);
         step.moment = s.value("moment", std::string());
         if (!step.moment.empty() && step.moment != "before_move" && step.moment != "after_shot")
@@ -80,6 +80,8 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path, GuiS
         if (step.file.empty() || file.is_absolute() || file.has_parent_path() ||
             (file.extension() != ".png" && file.extension() != ".jpg"))
           return Status(StatusCode::kCorrupt, where + ": screenshot needs a plain file name ending in .png or .jpg");
+      } else if (s.contains("close")) {
+        step.kind = GuiScriptStep::Kind::kClose;
       } else if (model && s.contains("drag")) {
         step.kind = GuiScriptStep::Kind::kDrag;
         const nlohmann::json& path_px = s["drag"];
@@ -97,8 +99,8 @@ StatusOr<std::vector<GuiScriptStep>> ReadGuiScript(const std::string& path, GuiS
         step.kind = GuiScriptStep::Kind::kScroll;
         step.wheel = s["scroll"].get<double>();
       } else {
-        return Status(StatusCode::kCorrupt, where + (model ? ": expected one of wait, key, click, drag, scroll, screenshot"
-                                                           : ": expected one of wait, key, click, screenshot"));
+        return Status(StatusCode::kCorrupt, where + (model ? ": expected one of wait, key, click, drag, scroll, screenshot, close"
+                                                           : ": expected one of wait, key, click, screenshot, close"));
       }
     } catch (const std::exception& e) {
       return Status(StatusCode::kCorrupt, where + ": " + e.what());
@@ -180,6 +182,11 @@ CaptureScreenData CaptureGui::DataOf(const OperatorView& view) {
   data.hint = report.hint;
   data.faces = report.faces;
   data.complete = view.loop->Complete();
+  // The demo's loop runs on this thread between moments: its model is the one the shots so far made.
+  if (view.loop->sfm().HasModel()) {
+    data.model = std::make_shared<const CaptureModelView>(ModelViewOf(view.loop->sfm().model()));
+    data.model_revision = static_cast<uint64_t>(view.loop->NumShots());
+  }
   for (const ShotRecord& shot : view.store->shots()) {
     ShotTile tile;
     tile.id = shot.id;
@@ -217,6 +224,7 @@ const GuiScriptStep* GuiScriptRunner::Next(const GuiScriptState& state) {
     if (step.condition == "shots") holds = holds && state.shots >= step.at_least;
     if (step.condition == "outcomes") holds = holds && state.outcomes >= step.at_least;
     if (step.condition == "registered") holds = holds && state.registered >= step.at_least;
+    if (step.condition == "removals") holds = holds && state.removals >= step.at_least;
     if (step.condition == "model") holds = holds && state.model;
     if (step.condition == "complete") holds = holds && state.complete;
     if (step.condition == "idle") holds = holds && state.idle;
@@ -261,6 +269,10 @@ Status CaptureGui::Observe(const OperatorView& view, bool* stop) {
     const GuiScriptStep& step = *next;
     GuiInput input;
     if (step.kind == GuiScriptStep::Kind::kKey) input.keys = step.keys;
+    if (step.kind == GuiScriptStep::Kind::kClose) {
+      if (window_) window_->RequestClose();
+      else *stop = true;
+    }
     if (step.kind == GuiScriptStep::Kind::kClick) {
       input.mouse_x = static_cast<float>(step.x);
       input.mouse_y = static_cast<float>(step.y);
@@ -320,6 +332,15 @@ Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, con
                       {"vertical_fov_deg", layout.icosahedron_view.vertical_fov_deg},
                       {"width", layout.icosahedron_view.width},
                       {"height", layout.icosahedron_view.height}};
+  j["model_view"] = {{"box", BoxJson(layout.model_view)},
+                     {"cameras", layout.model_view_cameras},
+                     {"points", layout.model_view_points},
+                     {"eye", VecJson(layout.model_view_camera.eye)},
+                     {"target", VecJson(layout.model_view_camera.target)},
+                     {"up", VecJson(layout.model_view_camera.up)},
+                     {"vertical_fov_deg", layout.model_view_camera.vertical_fov_deg},
+                     {"width", layout.model_view_camera.width},
+                     {"height", layout.model_view_camera.height}};
   j["feedback"] = nlohmann::json::array();
   for (size_t i = 0; i < data.feedback.size(); ++i)
     j["feedback"].push_back({{"kind", LiveFeedbackKindName(data.feedback[i].kind)},
@@ -329,6 +350,9 @@ Status WriteCaptureScreenshot(const std::string& path, const cv::Mat& image, con
   j["faces"] = nlohmann::json::array();
   for (const FaceCertainty& face : data.faces)
     j["faces"].push_back({{"face", face.face}, {"certainty", face.certainty}, {"reachable", face.reachable}});
+  j["last"] = {{"status", data.last_status ? nlohmann::json(ShotStatusName(*data.last_status)) : nlohmann::json(nullptr)},
+               {"message", data.last_message}};
+  j["can_remove_shots"] = data.can_remove_shots;
   j["shots"] = nlohmann::json::array();
   for (size_t i = 0; i < data.shots.size(); ++i)
     j["shots"].push_back({{"id", data.shots[i].id},

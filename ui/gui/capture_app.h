@@ -24,13 +24,14 @@
 namespace viewsphere {
 
 // One step of a script (JSON: {"steps": [ ... ]}):
-//   {"wait": "preview"|"shots"|"outcomes"|"registered"|"model"|"complete"|"any", "at_least": N,
+//   {"wait": "preview"|"shots"|"outcomes"|"registered"|"removals"|"model"|"complete"|"any", "at_least": N,
 //    "moment": "before_move"|"after_shot"}
-//       blocks until the session reaches that state (at_least for shots/outcomes/registered; the
-//       demo's moment optional);
+//       blocks until the session reaches that state (at_least for shots/outcomes/registered/removals;
+//       the demo's moment optional);
 //   {"key": " "}           types the characters in the next frame (space shoot, a auto, f finish);
 //   {"click": [x, y]}      presses and releases the left button there (pixels of the screen);
-//   {"screenshot": "name.png"}  writes the next frame to SCREENSHOTS/name.png (or .jpg) and name.json.
+//   {"screenshot": "name.png"}  writes the next frame to SCREENSHOTS/name.png (or .jpg) and name.json;
+//   {"close": true}        closes the window as its close button does (offscreen: as Finish / quit).
 // The model screen also has:
 //   {"wait": "idle"}       until no step (dense, clean, ...) runs;
 //   {"wait": "steps", "at_least": N}  until N steps have finished;
@@ -38,7 +39,7 @@ namespace viewsphere {
 //                          presses at the first point, moves through the others (a frame each), releases;
 //   {"scroll": N}          turns the mouse wheel N notches (positive zooms in) at the last mouse position.
 struct GuiScriptStep {
-  enum class Kind { kWait, kKey, kClick, kScreenshot, kDrag, kScroll };
+  enum class Kind { kWait, kKey, kClick, kScreenshot, kDrag, kScroll, kClose };
   Kind kind = Kind::kWait;
   std::string condition = "any";
   int at_least = 0;
@@ -65,6 +66,7 @@ struct GuiScriptState {
   int shots = 0;          // saved in the session
   int outcomes = 0;       // shots the loop has finished with
   int registered = 0;
+  int removals = 0;       // removal requests (undo, a tile's remove) the live loop has answered
   bool model = false;     // an object frame exists
   bool complete = false;
   std::string moment;     // the demo's moment ("before_move", "after_shot"); empty live

@@ -170,40 +170,7 @@ class CaptureCommandTest : public ::testing::Test {
   std::string root_;
 };
 
-// A virtual X server of the test's own (xvfb-run's clean-up can fail after
-// the command and replace its exit status).
-class VirtualDisplay {
- public:
-  bool Start() {
-    for (int n = 90; n < 140; ++n) {
-      if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) || fs::exists("/tmp/.X" + std::to_string(n) + "-lock"))
-        continue;
-      server_ = std::make_unique<viewsphere_test::ChildProcess>(
-          std::vector<std::string>{"Xvfb", ":" + std::to_string(n), "-screen", "0", "1280x720x24", "-nolisten", "tcp"},
-          WithTimeout(600));
-      for (int wait = 0; wait < 100; ++wait) {
-        if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n))) {
-          display_ = ":" + std::to_string(n);
-          return true;
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      }
-      server_.reset();
-    }
-    return false;
-  }
-  ~VirtualDisplay() {
-    if (server_) {
-      server_->Signal(SIGTERM);
-      server_->Wait();
-    }
-  }
-  const std::string& display() const { return display_; }
-
- private:
-  std::unique_ptr<viewsphere_test::ChildProcess> server_;
-  std::string display_;
-};
+using viewsphere_test::VirtualDisplay;
 
 TEST_F(CaptureCommandTest, InAWindowTheScreenIsWhatTheWindowShows) {
   // A real GLFW window on a virtual X server; the screenshot is read back from the window.
@@ -227,6 +194,44 @@ TEST_F(CaptureCommandTest, InAWindowTheScreenIsWhatTheWindowShows) {
   ExpectArrowOnTheHintsSide(cv::imread(root_ + "/window_shots/window.png"), j, "window");
   EXPECT_EQ(VerifySession(root_ + "/window_session").shots.size(), 4u);
   EXPECT_TRUE(fs::exists(root_ + "/window_session/model/images.bin"));
+}
+
+TEST_F(CaptureCommandTest, ClosingTheWindowMidSessionLosesNoShotAndResumeContinuesIt) {
+  // The script's close is what the window's close button does: the capture ends
+  // at once with every shot saved; `resume` then goes on with the same camera.
+  VirtualDisplay x;
+  ASSERT_TRUE(x.Start()) << "Xvfb did not start (package xvfb)";
+  const std::string script = root_ + "/close.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"wait": "preview"}, {"key": " "}, {"wait": "outcomes", "at_least": 1}, {"close": true}
+  ]})");
+  const std::string session = root_ + "/closed_session";
+  const RunResult r = viewsphere_test::RunViewsphere(
+      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20", "--session", session, "--no-colmap",
+       "--gui", "--script", script},
+      WithTimeout(300).Env("DISPLAY", x.display()));
+  EXPECT_NE(r.out.find("1 shots saved in " + session), std::string::npos) << Describe(r);
+  SessionSnapshot saved = VerifySession(session);
+  ASSERT_TRUE(saved.status().ok()) << saved.status().ToString();
+  ASSERT_EQ(saved.shots.size(), 1u);
+  const std::string first_bytes = ReadText(session + "/" + saved.shots[0].file);
+
+  viewsphere_test::ChildProcess resume = viewsphere_test::StartViewsphere({"resume", session, "--no-colmap"},
+                                                                          WithTimeout(180));
+  size_t shots = 1;
+  for (int wait = 0; wait < 600 && shots < 2; ++wait) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    const SessionSnapshot now = VerifySession(session);
+    if (now.status().ok()) shots = now.shots.size();
+  }
+  resume.Signal(SIGINT);
+  const RunResult resumed = resume.Wait();
+  EXPECT_GE(shots, 2u) << Describe(resumed);
+  const SessionSnapshot after = VerifySession(session);
+  ASSERT_TRUE(after.status().ok()) << after.status().ToString();
+  EXPECT_GE(after.shots.size(), 2u) << Describe(resumed);
+  EXPECT_EQ(after.shots[0].file, saved.shots[0].file);
+  EXPECT_TRUE(ReadText(session + "/" + after.shots[0].file) == first_bytes) << "the first shot's file changed";
 }
 
 TEST_F(CaptureCommandTest, WithoutADisplayTheWindowIsRefusedPointingToTheReport) {
@@ -323,6 +328,18 @@ TEST_F(CaptureAppTest, TheCompleteSignalAppears) {
   EXPECT_FALSE(Json("first_hint")["complete"].get<bool>());
 }
 
+// The small 3D view shows the loop's model: a frustum per registered shot.
+TEST_F(CaptureAppTest, TheModelViewHasAFrustumPerRegisteredShot) {
+  for (const char* name : {"first_hint", "eight", "complete"}) {
+    const nlohmann::json j = Json(name);
+    int registered = 0;
+    for (const nlohmann::json& shot : j["shots"]) registered += shot["status"] == "registered";
+    ASSERT_FALSE(j["model_view"]["box"].is_null()) << name;
+    EXPECT_EQ(j["model_view"]["cameras"].get<int>(), registered) << name;
+    EXPECT_GT(j["model_view"]["points"].get<int>(), 0) << name;
+  }
+}
+
 TEST_F(CaptureCommandTest, OverALiveCameraEachShotsOutcomeIsShown) {
   // `capture` with the screen offscreen: a static synthetic camera, two shots
   // taken with the Shoot key; the second is from the same spot and fails.
@@ -366,6 +383,54 @@ TEST_F(CaptureCommandTest, OverALiveCameraEachShotsOutcomeIsShown) {
   const SessionSnapshot session = VerifySession(root_ + "/live_session");
   ASSERT_EQ(session.shots.size(), 2u);
   EXPECT_EQ(session.shots[1].status, ShotStatus::kFailed);
+}
+
+TEST_F(CaptureCommandTest, OverALiveCameraUndoTakesTheLastShotBackOut) {
+  // Three shots by the Shoot key, then Undo ('u'): the loop rebuilds the model from the first two and
+  // the third tile turns to the removed colour; the session keeps its file, marked removed.
+  const std::string script = root_ + "/undo.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"wait": "preview"},
+    {"key": " "},
+    {"wait": "outcomes", "at_least": 1},
+    {"key": " "},
+    {"wait": "outcomes", "at_least": 2},
+    {"key": " "},
+    {"wait": "outcomes", "at_least": 3},
+    {"key": "u"},
+    {"wait": "removals", "at_least": 1},
+    {"screenshot": "undone.png"},
+    {"key": "f"}
+  ]})");
+  const RunResult r = viewsphere_test::RunViewsphere(
+      {"capture", "--camera", "synthetic:textured?width=640&height=480&fps=20", "--session", root_ + "/undo_session",
+       "--no-colmap", "--script", script, "--screenshots", root_ + "/undo_shots"},
+      WithTimeout(300));
+  EXPECT_NE(r.out.find("1 screenshots; 3 shots saved in " + root_ + "/undo_session"), std::string::npos)
+      << Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(ReadText(root_ + "/undo_shots/undone.json"));
+  EXPECT_TRUE(j["can_remove_shots"].get<bool>());
+  ASSERT_EQ(j["shots"].size(), 3u);
+  EXPECT_EQ(j["shots"][2]["status"], "removed");
+  EXPECT_EQ(j["shots"][2]["reason"], kRemovedByPersonReason);
+  EXPECT_EQ(j["shots"][1]["status"], "failed") << "the rebuild's outcome of the second shot";
+  EXPECT_EQ(j["last"]["status"], "removed");
+  EXPECT_EQ(j["last"]["message"], "shot 3 removed; no model (fewer than two shots registered)");
+  const cv::Mat image = cv::imread(root_ + "/undo_shots/undone.png");
+  ASSERT_FALSE(image.empty());
+  const Eigen::AlignedBox2d tile = BoxOf(j["shots"][2]["tile"]);
+  int border = 0, in_colour = 0;
+  for (int col = static_cast<int>(tile.min().x()) + 1; col < tile.max().x() - 1; ++col) {
+    ++border;
+    in_colour += Near(Rgb(image, col, static_cast<int>(tile.min().y()) + 1), StatusColor(ShotStatus::kRemoved), 10);
+  }
+  EXPECT_GT(in_colour, 0.8 * border);
+  const SessionSnapshot session = VerifySession(root_ + "/undo_session");
+  ASSERT_TRUE(session.status().ok()) << session.status().ToString();
+  ASSERT_EQ(session.shots.size(), 3u);
+  EXPECT_EQ(session.shots[2].status, ShotStatus::kRemoved);
+  EXPECT_EQ(session.shots[2].reason, kRemovedByPersonReason);
+  EXPECT_TRUE(fs::is_regular_file(fs::path(root_) / "undo_session" / ShotFileName(3)));
 }
 
 TEST_F(CaptureCommandTest, OverADimLiveCameraTheFeedbackSaysTooDark) {

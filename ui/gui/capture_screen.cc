@@ -51,9 +51,42 @@ Eigen::Vector3i StatusColor(ShotStatus status) {
     case ShotStatus::kRegistered: return Eigen::Vector3i(40, 170, 70);
     case ShotStatus::kRejected: return Eigen::Vector3i(230, 140, 20);
     case ShotStatus::kFailed: return Eigen::Vector3i(210, 40, 40);
+    case ShotStatus::kRemoved: return Eigen::Vector3i(60, 60, 90);  // dark slate: out of the model, file kept
     case ShotStatus::kCaptured: break;
   }
   return Eigen::Vector3i(140, 140, 140);
+}
+
+Eigen::Vector3i ModelViewCameraColor() { return Eigen::Vector3i(60, 200, 90); }
+Eigen::Vector3i ModelViewLiveColor() { return Eigen::Vector3i(40, 120, 255); }
+
+CaptureModelView ModelViewOf(const SparseModel& model, size_t max_points) {
+  CaptureModelView view;
+  const size_t n = model.points3D.size();
+  const size_t stride = max_points > 0 && n > max_points ? (n + max_points - 1) / max_points : 1;
+  view.points.reserve(n / stride + 1);
+  view.colors.reserve(n / stride + 1);
+  size_t i = 0;
+  for (const auto& [id, point] : model.points3D) {
+    if (i++ % stride != 0) continue;
+    view.points.push_back(point.xyz);
+    view.colors.push_back(Eigen::Vector3f(static_cast<float>(point.rgb[0]), static_cast<float>(point.rgb[1]),
+                                          static_cast<float>(point.rgb[2])) / 255.0f);
+  }
+  const Eigen::Vector3i c = ModelViewCameraColor();
+  for (const auto& [id, image] : model.images) {
+    FigureCamera camera;
+    camera.cam_from_world = image.cam_from_world;
+    auto intrinsics = model.cameras.find(image.camera_id);
+    if (intrinsics != model.cameras.end() && intrinsics->second.intrinsics.height > 0) {
+      const CameraIntrinsics& k = intrinsics->second.intrinsics;
+      camera.width_over_height = static_cast<double>(k.width) / k.height;
+      camera.focal_over_height = k.fy() / k.height;
+    }
+    camera.color = c.cast<float>() / 255.0f;
+    view.cameras.push_back(camera);
+  }
+  return view;
 }
 
 Status HintArrowOptions::Check() const {
@@ -92,6 +125,70 @@ CaptureScreen::CaptureScreen(ImGuiLayer* layer, SceneRenderer* renderer) : layer
   VS_CHECK(layer_ != nullptr && renderer_ != nullptr);
 }
 
+bool CaptureScreen::ModelViewKey::operator==(const ModelViewKey& other) const {
+  return model == other.model && revision == other.revision && live == other.live &&
+         (!live || (live_cam_from_world.rotation.coeffs() == other.live_cam_from_world.rotation.coeffs() &&
+                    live_cam_from_world.translation == other.live_cam_from_world.translation)) &&
+         center == other.center && axes == other.axes && width == other.width && height == other.height;
+}
+
+// The model seen from a fixed oblique side of the object frame (azimuth -60°,
+// elevation 35°: the first shot's side, a little ahead of it), far enough to
+// hold the ring of registered cameras. Fixed rather than turning, so the live
+// frustum is seen moving around the object, and so the view is redrawn only
+// when the model or the live pose changed (a few times a second at most),
+// not every frame.
+StatusOr<cv::Mat> CaptureScreen::ModelViewImage(const CaptureScreenData& data, int width, int height) {
+  const bool live = data.live && data.live->localized;
+  ModelViewKey key;
+  key.model = data.model.get();
+  key.revision = data.model_revision;
+  key.live = live;
+  if (live) key.live_cam_from_world = data.live->cam_from_world;
+  key.center = data.frame.center;
+  key.axes = data.frame.sfm_from_object;
+  key.width = width;
+  key.height = height;
+  if (model_view_key_ && *model_view_key_ == key && !model_view_image_.empty()) return model_view_image_;
+
+  const CaptureModelView& model = *data.model;
+  std::vector<double> distances;
+  for (const FigureCamera& camera : model.cameras)
+    distances.push_back((CameraCenter(camera.cam_from_world) - data.frame.center).norm());
+  const double ring = distances.empty() ? 4.0 * data.frame.radius : *std::max_element(distances.begin(), distances.end());
+  double radius = ring;
+  std::vector<FigureCamera> cameras = model.cameras;
+  if (live) {
+    FigureCamera here;
+    here.cam_from_world = data.live->cam_from_world;
+    if (!cameras.empty()) {
+      here.width_over_height = cameras.front().width_over_height;
+      here.focal_over_height = cameras.front().focal_over_height;
+    }
+    here.color = ModelViewLiveColor().cast<float>() / 255.0f;
+    cameras.push_back(here);
+    // A wild live pose must not shrink the model to a dot.
+    radius = std::max(radius, std::min(2.0 * ring, (CameraCenter(here.cam_from_world) - data.frame.center).norm()));
+  }
+  std::sort(distances.begin(), distances.end());
+  const double median = distances.empty() ? ring : distances[distances.size() / 2];
+  Scene scene = CamerasScene(model.points, model.colors, cameras, 0.15 * median);
+  scene.point_size_px = 2.0f;
+  // The cameras stand near a horizontal ring, which the wide view holds whole at well under its radius (the
+  // orbit frames a ball in the view's height).
+  model_view_camera_ = ViewCamera::Orbit(data.frame.center, 0.7 * std::max(radius, 1e-9), data.frame.sfm_from_object,
+                                         -60.0, 35.0, width, height);
+  SceneRenderOptions render;
+  render.background = Eigen::Vector3f(0.08f, 0.08f, 0.09f);
+  StatusOr<cv::Mat> image = renderer_->Render(scene, model_view_camera_, render);
+  VS_RETURN_IF_ERROR(image.status());
+  model_view_image_ = *image;
+  model_view_key_ = key;
+  model_view_cameras_ = static_cast<int>(model.cameras.size());
+  model_view_points_ = static_cast<int>(model.points.size());
+  return model_view_image_;
+}
+
 StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data, const GuiInput& input, int width,
                                                    int height) {
   layout_ = CaptureScreenLayout();
@@ -104,7 +201,23 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
   // shot), drawn before the frame: the scene renderer uses the context too.
   const bool localized = data.live && data.live->localized;
   cv::Mat icosahedron_image;
-  const int ico_w = static_cast<int>(panel_w) - 16, ico_h = static_cast<int>((panel_w - 16) * 0.75);
+  const int ico_w = static_cast<int>(panel_w) - 16, ico_h = static_cast<int>((panel_w - 16) * 0.62);
+  // The model view below it, as wide and shorter, where the panel leaves
+  // room for at least ~5 lines of words above the buttons (four of 34 px
+  // and their spacing, as drawn below).
+  const double buttons_top_px = std::floor(left_h - 4 * (34.0 + 6));
+  const double room = buttons_top_px - 8 - (8 + ico_h + 4) - 4;
+  const int model_h = static_cast<int>(std::min(0.5 * ico_w, room - 110.0));
+  const bool model_view_fits = model_h >= 80;
+  cv::Mat model_view_image;
+  if (model_view_fits && data.model && data.has_frame) {
+    StatusOr<cv::Mat> image = ModelViewImage(data, ico_w, model_h);
+    VS_RETURN_IF_ERROR(image.status());
+    model_view_image = *image;
+    layout_.model_view_camera = model_view_camera_;
+    layout_.model_view_cameras = model_view_cameras_;
+    layout_.model_view_points = model_view_points_;
+  }
   if (data.has_frame && data.faces.size() == static_cast<size_t>(Icosahedron::kNumFaces)) {
     IcosahedronFigure figure;
     figure.faces = data.faces;
@@ -215,6 +328,20 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
   } else {
     ImGui::Dummy(ImVec2(static_cast<float>(ico_w), static_cast<float>(ico_h)));
     layout_.icosahedron = LastItemBox();
+  }
+  if (model_view_fits) {
+    // Shown 1:1 at whole pixels, so a test can read what the recorded camera projects.
+    const ImVec2 at(static_cast<float>(std::round(px)), static_cast<float>(std::round(layout_.icosahedron.max().y() + 4)));
+    ImGui::SetCursorScreenPos(at);
+    const ImVec2 size(static_cast<float>(ico_w), static_cast<float>(model_h));
+    if (!model_view_image.empty()) {
+      ImGui::Image(layer_->Texture("model_view", model_view_image), size);
+    } else {
+      draw->AddRectFilled(at, ImVec2(at.x + size.x, at.y + size.y), IM_COL32(20, 20, 23, 255));
+      draw->AddText(ImVec2(at.x + 8, at.y + 6), IM_COL32(150, 150, 150, 255), "no model yet");
+      ImGui::Dummy(size);
+    }
+    layout_.model_view = LastItemBox();
   }
   // The words, in a box of their own above the buttons (long reasons scroll there).
   const float button_w = static_cast<float>(panel_w - 16), button_h = 34.0f;

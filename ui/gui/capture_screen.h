@@ -7,6 +7,8 @@
 // the SfM: it draws whatever the loop last reported.
 #pragma once
 
+#include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -20,7 +22,9 @@
 #include "guidance/icosahedron.h"
 #include "guidance/live_feedback.h"
 #include "guidance/object_frame.h"
+#include "recon/sfm/colmap_model.h"
 #include "recon/sfm/live_localizer.h"
+#include "ui/gui/figures.h"
 #include "ui/gui/imgui_layer.h"
 #include "ui/gui/scene_renderer.h"
 
@@ -58,12 +62,28 @@ struct ShotTile {
   ShotStatus status = ShotStatus::kCaptured;
   std::string reason;
   cv::Mat thumbnail;  // BGR; empty = not loaded
+  // The names the model may know the shot by: its file in the session
+  // ("0001.jpg") and the source's name for it ("kermit001.jpg").
+  std::string file_name;
+  std::string source_name;
 };
 
 // The shot's thumbnail (160 px wide) from its file in the session; empty when unreadable.
 cv::Mat LoadShotThumbnail(const std::string& session_dir, const ShotRecord& shot);
 // "shot 7 failed: <reason>", as the screen says it.
 std::string ShotOutcomeLine(const ShotRecord& shot);
+
+// What the small 3D view shows: the sparse model's points (SfM frame, their
+// colours) and the registered cameras' frusta.
+struct CaptureModelView {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector3f> colors;  // RGB [0, 1], one per point
+  std::vector<FigureCamera> cameras;
+};
+
+// The view of `model`: at most `max_points` of its points (a regular stride
+// through them, so the shape stays) and every registered image's frustum.
+CaptureModelView ModelViewOf(const SparseModel& model, size_t max_points = 20000);
 
 struct CaptureScreenData {
   cv::Mat preview;  // the camera's latest frame, BGR
@@ -85,6 +105,12 @@ struct CaptureScreenData {
   // The loop can take a shot back out of the model (Undo, a tile's remove);
   // drawn disabled otherwise.
   bool can_remove_shots = false;
+  // The small 3D view (null: no model yet). Shared, not copied: the live
+  // screen builds its data every frame and the model changes once a shot.
+  // `model_revision` changes whenever the model does; the view is redrawn
+  // only then or when the live pose moves.
+  std::shared_ptr<const CaptureModelView> model;
+  uint64_t model_revision = 0;
 };
 
 struct CaptureScreenActions {
@@ -101,10 +127,14 @@ struct CaptureScreenLayout {
   Eigen::AlignedBox2d preview;        // the camera image
   Eigen::AlignedBox2d banner;         // would / would not register
   Eigen::AlignedBox2d icosahedron;    // the 3D widget
+  Eigen::AlignedBox2d model_view;     // the small 3D view of the model (empty when the panel has no room)
   Eigen::AlignedBox2d shoot_button, auto_button, undo_button, finish_button;
   std::vector<Eigen::AlignedBox2d> tiles;  // one per shot, as in data.shots
   std::vector<Eigen::AlignedBox2d> feedback_lines;  // one per item, as in data.feedback (text and its backdrop)
   ViewCamera icosahedron_view;        // how the widget was drawn (its own pixels)
+  ViewCamera model_view_camera;       // how the model view was drawn (its own pixels, shown 1:1 in model_view)
+  int model_view_cameras = 0;         // registered frusta drawn there (the live one not counted)
+  int model_view_points = 0;
   HintArrow arrow;                    // what the arrow showed
   Eigen::Vector2d arrow_tail = Eigen::Vector2d::Zero(), arrow_head = Eigen::Vector2d::Zero();
 };
@@ -115,6 +145,8 @@ Eigen::Vector3i WouldRegisterColor();
 Eigen::Vector3i WouldNotRegisterColor();
 Eigen::Vector3i FeedbackColor();  // the feedback lines' text
 Eigen::Vector3i StatusColor(ShotStatus status);
+Eigen::Vector3i ModelViewCameraColor();  // a registered shot's frustum in the model view
+Eigen::Vector3i ModelViewLiveColor();    // the live camera's frustum there
 
 class CaptureScreen {
  public:
@@ -131,9 +163,26 @@ class CaptureScreen {
   const CaptureScreenLayout& layout() const { return layout_; }
 
  private:
+  // The model view, rendered when what it shows changed (not every frame).
+  struct ModelViewKey {
+    const CaptureModelView* model = nullptr;
+    uint64_t revision = 0;
+    bool live = false;
+    Rigid3d live_cam_from_world;
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+    int width = 0, height = 0;
+    bool operator==(const ModelViewKey& other) const;
+  };
+  StatusOr<cv::Mat> ModelViewImage(const CaptureScreenData& data, int width, int height);
+
   ImGuiLayer* layer_;
   SceneRenderer* renderer_;
   CaptureScreenLayout layout_;
+  std::optional<ModelViewKey> model_view_key_;
+  cv::Mat model_view_image_;
+  ViewCamera model_view_camera_;
+  int model_view_cameras_ = 0, model_view_points_ = 0;
 };
 
 }  // namespace viewsphere

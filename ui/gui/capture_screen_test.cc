@@ -266,6 +266,87 @@ TEST_F(CaptureScreenTest, TheIcosahedronShowsTheFacesCertainties) {
   EXPECT_GE(faces_seen, 3);
 }
 
+// The small 3D view: each registered camera's centre is drawn in the frustum
+// colour, the live one in its own, each point in its colour, where the
+// recorded view camera projects them (the view is shown 1:1 in its box); with
+// no model none of them is there. Redrawn only when the model or the live
+// pose changed.
+TEST_F(CaptureScreenTest, TheModelViewShowsThePointsAndTheCamerasFrusta) {
+  const Eigen::Vector3i point_rgb(250, 230, 30);
+  auto model = std::make_shared<CaptureModelView>();
+  const std::vector<Eigen::Vector3d> points = {{0.0, 0.0, 0.0}, {0.4, 0.0, 0.2}, {0.0, 0.4, 0.4}};
+  for (const Eigen::Vector3d& x : points) {
+    model->points.push_back(x);
+    model->colors.push_back(point_rgb.cast<float>() / 255.0f);
+  }
+  for (double azimuth : {60.0, 120.0, 180.0, -120.0}) {
+    FigureCamera camera;
+    camera.cam_from_world = RingCamera(azimuth, 20.0, 4.0);
+    camera.color = ModelViewCameraColor().cast<float>() / 255.0f;
+    model->cameras.push_back(camera);
+  }
+  CaptureScreenData data = Data(30.0, true);  // live at azimuth 0
+  data.model = model;
+  data.model_revision = 1;
+
+  CaptureScreen screen = Screen();
+  StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+  const CaptureScreenLayout layout = screen.layout();
+  ASSERT_FALSE(layout.model_view.isEmpty());
+  EXPECT_EQ(layout.model_view_cameras, 4);
+  EXPECT_EQ(layout.model_view_points, 3);
+  const ViewCamera view = layout.model_view_camera;
+  EXPECT_NEAR(layout.model_view.sizes().x(), view.width, 0.5);
+  EXPECT_NEAR(layout.model_view.sizes().y(), view.height, 0.5);
+  EXPECT_GE(layout.model_view.min().y(), layout.icosahedron.max().y());
+  // The closest colour to `rgb` within a pixel of where `x` projects (lines and
+  // points are antialiased), as the largest channel difference.
+  auto distance_at = [&](const cv::Mat& image, const Eigen::Vector3d& x, const Eigen::Vector3i& rgb) {
+    const std::optional<Eigen::Vector2d> uv = view.Project(x);
+    if (!uv) return 999;
+    const int col = static_cast<int>(layout.model_view.min().x() + std::floor(uv->x()));
+    const int row = static_cast<int>(layout.model_view.min().y() + std::floor(uv->y()));
+    int best = 999;
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc) {
+        if (!layout.model_view.contains(Eigen::Vector2d(col + dc + 0.5, row + dr + 0.5))) continue;
+        const cv::Vec3b p = image.at<cv::Vec3b>(row + dr, col + dc);
+        best = std::min(best, std::max({std::abs(p[2] - rgb.x()), std::abs(p[1] - rgb.y()), std::abs(p[0] - rgb.z())}));
+      }
+    return best;
+  };
+  for (const FigureCamera& camera : model->cameras)
+    EXPECT_LE(distance_at(frame->image, CameraCenter(camera.cam_from_world), ModelViewCameraColor()), 40)
+        << CameraCenter(camera.cam_from_world).transpose();
+  EXPECT_LE(distance_at(frame->image, CameraCenter(data.live->cam_from_world), ModelViewLiveColor()), 40);
+  for (const Eigen::Vector3d& x : points) EXPECT_LE(distance_at(frame->image, x, point_rgb), 20) << x.transpose();
+
+  // The same data again: the cached view, the same pixels.
+  StatusOr<CaptureScreen::Frame> again = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(again.ok());
+  cv::Mat diff;
+  const cv::Rect box(static_cast<int>(layout.model_view.min().x()), static_cast<int>(layout.model_view.min().y()),
+                     view.width, view.height);
+  cv::absdiff((*frame).image(box), again->image(box), diff);
+  EXPECT_EQ(cv::countNonZero(diff.reshape(1)), 0);
+  // The live camera moved: redrawn, its frustum where it now is.
+  data.live->cam_from_world = RingCamera(-60.0, 10.0, 3.0);
+  StatusOr<CaptureScreen::Frame> moved = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(moved.ok());
+  EXPECT_LE(distance_at(moved->image, CameraCenter(data.live->cam_from_world), ModelViewLiveColor()), 40);
+
+  // No model: the view is there, blank of points and frusta.
+  data.model = nullptr;
+  StatusOr<CaptureScreen::Frame> blank = screen.Draw(data, GuiInput(), 1280, 720);
+  ASSERT_TRUE(blank.ok());
+  EXPECT_FALSE(screen.layout().model_view.isEmpty());
+  EXPECT_EQ(screen.layout().model_view_cameras, 0);
+  for (const FigureCamera& camera : model->cameras)
+    EXPECT_GT(distance_at(blank->image, CameraCenter(camera.cam_from_world), ModelViewCameraColor()), 60);
+  for (const Eigen::Vector3d& x : points) EXPECT_GT(distance_at(blank->image, x, point_rgb), 60);
+}
+
 TEST_F(CaptureScreenTest, ButtonsAndKeysGiveTheActions) {
   CaptureScreen screen = Screen();
   CaptureScreenData data = Data(30.0, true);

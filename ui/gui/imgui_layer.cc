@@ -1,5 +1,7 @@
 #include "ui/gui/imgui_layer.h"
 
+#include <filesystem>
+
 #include <backends/imgui_impl_opengl3.h>
 
 #define GL_GLEXT_PROTOTYPES
@@ -10,6 +12,12 @@
 #include "ui/gui/offscreen_target.h"
 
 namespace viewsphere {
+namespace {
+
+constexpr char kScreenFont[] = "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf";
+
+}  // namespace
+
 
 StatusOr<std::unique_ptr<ImGuiLayer>> ImGuiLayer::Create(GlContext* context) {
   VS_CHECK(context != nullptr);
@@ -24,6 +32,12 @@ StatusOr<std::unique_ptr<ImGuiLayer>> ImGuiLayer::Create(GlContext* context) {
   io.IniFilename = nullptr;  // no imgui.ini beside the user's files
   io.LogFilename = nullptr;
   ImGui::StyleColorsDark();
+  // The loop's words carry dashes, arrows and signs (—, →, ≥, ×) that ImGui's
+  // built-in font (Latin-1 only) draws as '?': DejaVu Sans Mono has them
+  // (package fonts-dejavu-core); without it the built-in font is used.
+  static const ImWchar kRanges[] = {0x0020, 0x00FF, 0x2000, 0x206F, 0x2190, 0x21FF, 0x2200, 0x22FF, 0};
+  if (std::filesystem::exists(kScreenFont))
+    layer->screen_font_ = io.Fonts->AddFontFromFileTTF(kScreenFont, 14.0f, nullptr, kRanges) != nullptr;
   layer->backend_ = ImGui_ImplOpenGL3_Init("#version 330");
   context->Release();
   if (!layer->backend_)
@@ -86,6 +100,12 @@ ImTextureID ImGuiLayer::Texture(const std::string& slot, const cv::Mat& image) {
   }
   glBindTexture(GL_TEXTURE_2D, 0);
   return reinterpret_cast<ImTextureID>(static_cast<intptr_t>(texture.id));
+}
+
+ImTextureID ImGuiLayer::Texture(const std::string& slot) const {
+  const auto it = textures_.find(slot);
+  if (it == textures_.end() || !it->second.id) return nullptr;
+  return reinterpret_cast<ImTextureID>(static_cast<intptr_t>(it->second.id));
 }
 
 StatusOr<cv::Mat> ImGuiLayer::EndFrameToImage() {

@@ -53,12 +53,18 @@ class ImGuiLayer {
   // A texture holding `image` (8-bit grey, BGR or BGRA) for ImGui::Image /
   // draw lists during this frame; a slot's texture is reused and refilled.
   ImTextureID Texture(const std::string& slot, const cv::Mat& image);
+  // Whether the screens' font (DejaVu Sans Mono, with dashes, arrows and math
+  // signs) was loaded; false: ImGui's built-in Latin-1 font.
+  bool has_screen_font() const { return screen_font_; }
+  // The slot's texture as last filled (nullptr when it never was).
+  ImTextureID Texture(const std::string& slot) const;
 
  private:
   ImGuiLayer() = default;
   GlContext* gl_ = nullptr;
   ImGuiContext* imgui_ = nullptr;
   bool backend_ = false;
+  bool screen_font_ = false;
   int width_ = 0, height_ = 0;
   std::unique_ptr<OffscreenTarget> target_;
   struct SlotTexture {

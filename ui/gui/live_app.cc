@@ -6,6 +6,7 @@
 #include <map>
 #include <mutex>
 #include <thread>
+#include <utility>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -26,13 +27,37 @@ struct Mailbox {
   Clock::time_point preview_at{};
   LiveView live;
   std::optional<LoopSnapshot> after;  // the loop after the last completed shot
+  std::shared_ptr<const CaptureModelView> model;  // rebuilt once per outcome, never per frame
   std::map<int, ShotTile> tiles;      // by shot id
   int outcomes = 0;
   std::optional<ShotStatus> last_status;
   std::string last_message;
   bool shoot = false;   // asked for, not yet taken
   bool finish = false;
+  std::optional<int> remove;  // a shot to take back out (kUndoLastShot: the newest), not yet taken
+  int removals = 0;           // removal requests the loop has answered
 };
+
+// The model view from the loop's snapshot: its preview of the sparse points
+// and the registered images' poses, copied on the worker thread after the shot.
+std::shared_ptr<const CaptureModelView> ModelViewOfSnapshot(const LoopSnapshot& after) {
+  if (!after.model) return nullptr;
+  auto view = std::make_shared<CaptureModelView>();
+  view->points = after.model->points;
+  view->colors = after.model->colors;
+  const Eigen::Vector3i c = ModelViewCameraColor();
+  for (const Rigid3d& cam_from_world : after.model->cam_from_world) {
+    FigureCamera camera;
+    camera.cam_from_world = cam_from_world;
+    if (after.camera.height > 0) {
+      camera.width_over_height = static_cast<double>(after.camera.width) / after.camera.height;
+      camera.focal_over_height = after.camera.fy() / after.camera.height;
+    }
+    camera.color = c.cast<float>() / 255.0f;
+    view->cameras.push_back(camera);
+  }
+  return view;
+}
 
 }  // namespace
 
@@ -88,20 +113,33 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
   };
   const std::string session_dir = capture.record.session_dir;
   hooks.on_saved = [&](const ShotRecord& shot) {
+    if (options.on_saved) options.on_saved(shot);
     ShotTile tile;
     tile.id = shot.id;
     tile.status = shot.status;
     tile.thumbnail = LoadShotThumbnail(session_dir, shot);
+    tile.file_name = std::filesystem::path(shot.file).filename().string();
+    tile.source_name = shot.source_name;
     std::lock_guard<std::mutex> lock(box.mutex);
     box.tiles[shot.id] = tile;
   };
   hooks.on_outcome = [&](const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome, const LoopSnapshot& after) {
+    std::shared_ptr<const CaptureModelView> model = ModelViewOfSnapshot(after);
     std::lock_guard<std::mutex> lock(box.mutex);
     ShotTile& tile = box.tiles[shot.id];
     tile.id = shot.id;
     tile.status = shot.status;
     tile.reason = shot.reason;
+    // Earlier shots that registered through this one (the first shot, once its partner came).
+    if (outcome.ok())
+      for (const std::string& name : outcome->also_registered)
+        for (auto& [id, other] : box.tiles)
+          if (other.file_name == name || (!other.source_name.empty() && other.source_name == name)) {
+            other.status = ShotStatus::kRegistered;
+            other.reason.clear();
+          }
     box.after = after;
+    box.model = std::move(model);
     ++box.outcomes;
     box.last_status = shot.status;
     box.last_message = ShotOutcomeLine(shot);
@@ -112,6 +150,31 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
       box.live.has_frame = outcome->has_frame;
       box.live.frame = outcome->frame;
     }
+  };
+  hooks.poll_removal = [&] {
+    std::lock_guard<std::mutex> lock(box.mutex);
+    return std::exchange(box.remove, std::nullopt);
+  };
+  hooks.on_removed = [&](const StatusOr<ShotRemoval>& removal, const std::vector<ShotRecord>& shots,
+                         const LoopSnapshot& after) {
+    std::shared_ptr<const CaptureModelView> model = ModelViewOfSnapshot(after);
+    std::lock_guard<std::mutex> lock(box.mutex);
+    box.model = std::move(model);
+    // The rebuild may have changed any shot's status, not only the removed one's.
+    for (const ShotRecord& shot : shots) {
+      ShotTile& tile = box.tiles[shot.id];
+      tile.id = shot.id;
+      tile.status = shot.status;
+      tile.reason = shot.reason;
+    }
+    box.after = after;
+    ++box.removals;
+    box.last_status = removal.ok() ? std::optional<ShotStatus>(ShotStatus::kRemoved) : std::nullopt;
+    box.last_message = removal.ok() ? removal->message : "cannot remove: " + removal.status().message();
+    box.live.hint = after.report.hint;
+    box.live.has_frame = after.report.has_frame;
+    box.live.frame = after.report.frame;
+    box.live.pose.reset();
   };
   std::atomic<bool> capture_done{false};
   LiveCaptureResult captured;
@@ -151,6 +214,8 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
         data.faces = box.after->report.faces;
         camera = box.after->camera;
         data.complete = box.after->complete;
+        data.model = box.model;
+        data.model_revision = static_cast<uint64_t>(box.outcomes + box.removals);  // a removal rebuilds it too
         if (!data.has_frame && box.after->report.has_frame) {
           data.has_frame = true;
           data.frame = box.after->report.frame;
@@ -163,10 +228,12 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
       state.shots = static_cast<int>(box.tiles.size());
       state.outcomes = box.outcomes;
       state.registered = box.after ? box.after->num_registered : 0;
+      state.removals = box.removals;
       state.model = data.has_frame;
       state.complete = data.complete;
     }
     data.auto_shoot = auto_shoot;
+    data.can_remove_shots = true;
     if (!data.preview.empty() && preview_at != feedback_preview_at) {
       feedback_items = feedback
                            .Evaluate(data.preview, data.live ? &*data.live : nullptr,
@@ -195,6 +262,10 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
         }
         input.mouse_down[0] = false;
       }
+      if (step->kind == GuiScriptStep::Kind::kClose) {
+        if (shown) shown->RequestClose();
+        else input.keys += 'f';
+      }
       screenshot = step->kind == GuiScriptStep::Kind::kScreenshot;
       screenshot_file = step->file;
       script.Advance();
@@ -204,6 +275,7 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
       box.finish = true;
     }
     if (shown && !shown->Poll(&input)) input.keys += 'f';  // closing the window finishes
+    if (options.before_frame) options.before_frame(data, &input);
     StatusOr<CaptureScreen::Frame> frame = screen.Draw(data, input, options.width, options.height);
     if (!frame.ok()) {
       status = frame.status();
@@ -240,6 +312,14 @@ StatusOr<LiveScreensResult> RunLiveScreens(const LiveCaptureOptions& capture, co
         last_shot_request = Clock::now();
       }
       if (frame->actions.finish) box.finish = true;
+      if (frame->actions.undo || frame->actions.remove_shot > 0) {
+        // The loop rebuilds the model on its own thread; the screen says so and keeps drawing meanwhile.
+        box.remove = frame->actions.undo ? kUndoLastShot : frame->actions.remove_shot;
+        box.last_status.reset();
+        box.last_message = frame->actions.undo ? "undoing the last shot: rebuilding the model ..."
+                                               : "removing shot " + std::to_string(frame->actions.remove_shot) +
+                                                     ": rebuilding the model ...";
+      }
     }
     std::this_thread::sleep_until(frame_start + std::chrono::duration_cast<Clock::duration>(period));
   }

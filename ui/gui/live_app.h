@@ -26,6 +26,13 @@ struct LiveScreensOptions {
   std::vector<GuiScriptStep> script;  // waits here time out after wait_timeout_s
   double wait_timeout_s = 120.0;
   std::string screenshot_dir;
+  // For benchmarks: called on the screen thread with each frame's data and
+  // input just before the frame is drawn (it may type keys there, as a person
+  // would) ...
+  std::function<void(const CaptureScreenData& data, GuiInput* input)> before_frame;
+  // ... and on the loop's thread as each shot is saved in the session (the
+  // store has its file and record), before the SfM sees it.
+  std::function<void(const ShotRecord& shot)> on_saved;
   Status Check() const;
 };
 

@@ -56,6 +56,7 @@ void QueueInputs(const GuiScriptStep& step, Eigen::Vector2d* mouse, std::deque<G
       frames->push_back(input);
       break;
     }
+    case GuiScriptStep::Kind::kClose:  // handled by the app (the window, or quit)
     case GuiScriptStep::Kind::kWait:
     case GuiScriptStep::Kind::kScreenshot: break;
   }
@@ -74,13 +75,14 @@ Status ModelAppOptions::Check() const {
   return screen.Check();
 }
 
-Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const ModelScreen& screen) {
+Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const ModelScreen& screen, bool in_window) {
   VS_RETURN_IF_ERROR(WriteImageDurably(path, image));
   const ModelScreenLayout& layout = screen.layout();
   const ViewCamera& view = layout.view;
   json buttons = json::object();
   for (const auto& [label, box] : layout.buttons) buttons[label] = BoxJson(box);
   json j{{"image", fs::path(path).filename().string()},
+         {"drawn_in", in_window ? "window" : "offscreen"},
          {"viewport", BoxJson(layout.viewport)},
          {"view", {{"eye", VecJson(view.eye)},
                    {"target", VecJson(view.target)},
@@ -138,6 +140,7 @@ StatusOr<ModelAppResult> RunModelApp(const std::string& session_dir, const Model
   std::deque<GuiInput> frames;
   Eigen::Vector2d mouse(-1.0, -1.0);
   std::string pending_screenshot;
+  bool close_requested = false;  // offscreen: a script's close
   auto waiting_since = std::chrono::steady_clock::now();
   const auto frame_period = std::chrono::duration<double>(1.0 / options.fps);
   while (true) {
@@ -150,6 +153,12 @@ StatusOr<ModelAppResult> RunModelApp(const std::string& session_dir, const Model
       state.steps_finished = progress.finished;
       while (const GuiScriptStep* step = script.Next(state)) {
         waiting_since = std::chrono::steady_clock::now();
+        if (step->kind == GuiScriptStep::Kind::kClose) {
+          if (shown) shown->RequestClose();
+          else close_requested = true;
+          script.Advance();
+          break;
+        }
         if (step->kind == GuiScriptStep::Kind::kScreenshot) {
           pending_screenshot = step->file;
           script.Advance();
@@ -181,11 +190,11 @@ StatusOr<ModelAppResult> RunModelApp(const std::string& session_dir, const Model
     if (shown) VS_RETURN_IF_ERROR(shown->Present(frame->image, pending_screenshot.empty() ? nullptr : &image));
     if (!pending_screenshot.empty()) {
       VS_RETURN_IF_ERROR(WriteModelScreenshot((fs::path(options.screenshot_dir) / pending_screenshot).string(), image,
-                                              **screen));
+                                              **screen, shown != nullptr));
       ++result.screenshots_written;
       pending_screenshot.clear();
     }
-    if (frame->quit) break;
+    if (frame->quit || close_requested) break;
     const bool script_done = script.finished() && frames.empty();
     if (!shown && (options.script.empty() || script_done)) {
       if (options.script.empty() && !options.screenshot_dir.empty() && result.screenshots_written == 0) {

@@ -44,6 +44,6 @@ StatusOr<ModelAppResult> RunModelApp(const std::string& session_dir, const Model
                                      std::unique_ptr<GlfwWindow> window, std::unique_ptr<GlContext> headless);
 
 // Writes a model-screen picture and its JSON (see above) beside it.
-Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const ModelScreen& screen);
+Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const ModelScreen& screen, bool in_window);
 
 }  // namespace viewsphere

@@ -10,6 +10,7 @@
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
 
+#include "capture/stats.h"
 #include "recon/cloud/cleanup.h"
 #include "recon/cloud/ply.h"
 #include "recon/measure/measure.h"
@@ -239,6 +240,36 @@ const std::vector<Eigen::Vector3d>& ModelScreen::LayerPoints() const {
   return sparse_points_;
 }
 
+// The extents of the shown cloud in the object frame (1-99 % per axis, so a
+// stray point does not stretch it), labelled in mm with measure's scale.
+void ModelScreen::UpdateObjectBox() {
+  object_box_.reset();
+  const std::vector<Eigen::Vector3d>& points = LayerPoints();
+  if (points.size() < 20 || layer_ == ModelLayer::kSparse) return;
+  ObjectBox box;
+  double radius = 1.0;
+  FrameOf(layers_, &box.center, &box.world_from_frame, &radius);
+  std::vector<double> axis[3];
+  const size_t stride = std::max<size_t>(1, points.size() / 200000);
+  for (size_t i = 0; i < points.size(); i += stride) {
+    const Eigen::Vector3d local = box.world_from_frame.transpose() * (points[i] - box.center);
+    for (int k = 0; k < 3; ++k) axis[k].push_back(local[k]);
+  }
+  for (int k = 0; k < 3; ++k) {
+    box.min[k] = Quantile(axis[k], 0.01);
+    box.max[k] = Quantile(axis[k], 0.99);
+  }
+  const Eigen::Vector3d size = box.max - box.min;
+  if (layers_.scale) {
+    const Eigen::Vector3d mm = size * layers_.scale->m_per_unit * 1000.0;
+    box.label = "cloud box " + Fixed(mm.x(), 0) + " x " + Fixed(mm.y(), 0) + " x " + Fixed(mm.z(), 0) + " mm";
+  } else {
+    box.label = "cloud box " + Fixed(size.x(), 3) + " x " + Fixed(size.y(), 3) + " x " + Fixed(size.z(), 3) +
+                " units (no scale)";
+  }
+  object_box_ = box;
+}
+
 void ModelScreen::RebuildScene(bool moving) {
   scene_ = Scene();
   Eigen::Vector3d center;
@@ -291,6 +322,7 @@ void ModelScreen::RebuildScene(bool moving) {
     color[axis] = 0.9f;
     scene_.AddLine(center, center + 0.3 * radius * world_from_frame.col(axis), color);
   }
+  if (scene_dirty_) UpdateObjectBox();
   scene_.cache_key = ++scene_serial_;
   scene_moving_ = moving;
   scene_dirty_ = false;
@@ -577,17 +609,19 @@ void ModelScreen::DrawOverlays(const Eigen::AlignedBox2d& viewport) {
                                  : Fixed(measurement_.distance_units, 4) + " units (no scale)";
     if (mid) draw->AddText(ToIm(*mid + Eigen::Vector2d(8, -16)), IM_COL32(255, 220, 0, 255), text.c_str());
   }
-  // The object's box (the volume's, object frame) with its size.
-  if (layers_.volume) {
-    const ObjectVolume& v = *layers_.volume;
+  // The object's width x depth x height box (object frame) with its size.
+  if (object_box_) {
+    const ObjectBox& box = *object_box_;
     auto corner = [&](int i) {
-      const Eigen::Vector3d local((i & 1) ? v.box_max.x() : v.box_min.x(), (i & 2) ? v.box_max.y() : v.box_min.y(),
-                                  (i & 4) ? v.box_max.z() : v.box_min.z());
-      return Eigen::Vector3d(v.center + v.model_from_object * local);
+      const Eigen::Vector3d local((i & 1) ? box.max.x() : box.min.x(), (i & 2) ? box.max.y() : box.min.y(),
+                                  (i & 4) ? box.max.z() : box.min.z());
+      return Eigen::Vector3d(box.center + box.world_from_frame * local);
     };
     for (int i = 0; i < 8; ++i)
       for (int bit : {1, 2, 4})
-        if (!(i & bit)) segment(corner(i), corner(i | bit), IM_COL32(120, 120, 140, 160), 1.0f);
+        if (!(i & bit)) segment(corner(i), corner(i | bit), IM_COL32(90, 200, 255, 200), 1.5f);
+    if (const auto top = to_screen(corner(7)))
+      draw->AddText(ToIm(*top + Eigen::Vector2d(6, -18)), IM_COL32(90, 200, 255, 255), box.label.c_str());
   }
 }
 
@@ -612,7 +646,8 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
                 {ModelLayer::kDense, "2 dense", layers_.fused != nullptr},
                 {ModelLayer::kCleaned, "3 cleaned", editor_ != nullptr},
                 {ModelLayer::kMesh, "4 mesh", layers_.mesh != nullptr}};
-  for (const auto& l : layers) {
+  for (size_t i = 0; i < std::size(layers); ++i) {
+    const auto& l = layers[i];
     if (!l.available) ImGui::BeginDisabled();
     if (ImGui::RadioButton(l.label, layer_ == l.layer)) {
       layer_ = l.layer;
@@ -620,9 +655,8 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
     }
     layout_.buttons.emplace_back(l.label, LastItemBox());
     if (!l.available) ImGui::EndDisabled();
-    ImGui::SameLine();
+    if (i % 2 == 0) ImGui::SameLine(140.0f);  // two to a row: the panel is narrow
   }
-  ImGui::NewLine();
   if (ImGui::Checkbox("cameras [c]", &show_cameras_)) scene_dirty_ = true;
   ImGui::Text("view along");
   ImGui::SameLine();
@@ -706,8 +740,9 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
   if (editor_) ImGui::Text("cloud: %zu of %zu points, %zu edits", editor_->num_points(), editor_->num_input_points(),
                            editor_->applied().size());
   if (layers_.dimensions_mm)
-    ImGui::Text("size %.0f x %.0f x %.0f mm (w x d x h)", layers_.dimensions_mm->x(), layers_.dimensions_mm->y(),
-                layers_.dimensions_mm->z());
+    ImGui::TextWrapped("measured %.0f x %.0f x %.0f mm (w x d x h; measure.json: footprint-aligned, height from "
+                       "the table)",
+                       layers_.dimensions_mm->x(), layers_.dimensions_mm->y(), layers_.dimensions_mm->z());
   ImGui::Separator();
   ImGui::Text("steps");
   if (button("Dense", !busy)) StartStep("dense");
@@ -776,8 +811,22 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
   SceneRenderOptions render;
   render.msaa_samples = moving ? 1 : 4;
   render.background = Eigen::Vector3f(0.12f, 0.12f, 0.14f);
-  StatusOr<cv::Mat> view_image = renderer_->Render(scene_, layout_.view, render);
-  VS_RETURN_IF_ERROR(view_image.status());
+  // A still view of an unchanged scene is the picture already drawn: full
+  // detail costs nothing once the person stops moving.
+  const ViewCamera& v = layout_.view;
+  const bool same_picture = !view_image_.empty() && drawn_serial_ == scene_serial_ && drawn_view_.eye == v.eye &&
+                            drawn_view_.target == v.target && drawn_view_.up == v.up &&
+                            drawn_view_.width == v.width && drawn_view_.height == v.height &&
+                            drawn_msaa_ == render.msaa_samples;
+  if (!same_picture) {
+    StatusOr<cv::Mat> rendered = renderer_->Render(scene_, layout_.view, render);
+    VS_RETURN_IF_ERROR(rendered.status());
+    view_image_ = std::move(*rendered);
+    drawn_serial_ = scene_serial_;
+    drawn_view_ = layout_.view;
+    drawn_msaa_ = render.msaa_samples;
+  }
+  const cv::Mat* view_image = &view_image_;
 
   // The 3D view is drawn before the frame starts: the renderer binds a framebuffer of its own.
   VS_RETURN_IF_ERROR(imgui_->BeginFrame(width, height, input));
@@ -788,7 +837,9 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
                ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoBringToFrontOnFocus |
                    ImGuiWindowFlags_NoBackground);
   ImDrawList* draw = ImGui::GetWindowDrawList();
-  draw->AddImage(imgui_->Texture("model_view", *view_image), ToIm(viewport.min()), ToIm(viewport.max()));
+  ImTextureID view_texture = same_picture ? imgui_->Texture("model_view") : nullptr;
+  if (view_texture == nullptr) view_texture = imgui_->Texture("model_view", *view_image);
+  draw->AddImage(view_texture, ToIm(viewport.min()), ToIm(viewport.max()));
   DrawOverlays(viewport);
   ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(viewport.max().x() + 8), 8.0f));
   ImGui::BeginChild("model_panel", ImVec2(kPanelWidth - 16.0f, static_cast<float>(height - 16)), false);

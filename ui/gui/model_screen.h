@@ -65,7 +65,7 @@ const char* ModelToolName(ModelTool tool);
 struct ModelScreenOptions {
   // Points drawn while the view moves (level of detail; 0 = all); every point
   // once it has been still for `still_after_s`.
-  int moving_points = 250000;
+  int moving_points = 60000;
   double still_after_s = 0.25;
   // A click picks the front-most point within this many pixels.
   double pick_radius_px = 10.0;
@@ -148,6 +148,7 @@ class ModelScreen {
   // The points of the current layer (full detail), model coordinates.
   const std::vector<Eigen::Vector3d>& LayerPoints() const;
   void RebuildScene(bool moving);
+  void UpdateObjectBox();
   void HandleViewport(const GuiInput& input, const Eigen::AlignedBox2d& viewport);
   void DrawOverlays(const Eigen::AlignedBox2d& viewport);
   void DrawPanel(const GuiInput& input, bool* quit);
@@ -173,6 +174,11 @@ class ModelScreen {
   bool scene_moving_ = false;
   bool scene_dirty_ = true;
   uint64_t scene_serial_ = 0;
+  // The last picture of the 3D view and what it showed.
+  cv::Mat view_image_;
+  uint64_t drawn_serial_ = 0;
+  ViewCamera drawn_view_;
+  int drawn_msaa_ = 0;
   size_t points_drawn_ = 0;
   double still_s_ = 1e9;
   // Mouse state across frames.
@@ -189,6 +195,13 @@ class ModelScreen {
   // Box tool.
   DeleteBoxEdit box_;
   Measurement measurement_;
+  struct ObjectBox {
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d world_from_frame = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();  // object frame
+    std::string label;
+  };
+  std::optional<ObjectBox> object_box_;
   std::unique_ptr<StepRunner> steps_;
   int steps_seen_ = 0;  // finished steps already reloaded
   std::string message_;

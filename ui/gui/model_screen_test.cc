@@ -13,6 +13,9 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <open3d/geometry/PointCloud.h>
 
 #include "fixtures/synthetic_session.h"
@@ -165,6 +168,16 @@ std::string* ModelScreenTest::root_ = nullptr;
 SyntheticSessionTruth* ModelScreenTest::truth_ = nullptr;
 testing_util::LabelledCloud* ModelScreenTest::labelled_ = nullptr;
 HeadlessGui* ModelScreenTest::gui_ = nullptr;
+
+// The loop's words have dashes and arrows: the screens' font must have them
+// (setup installs fonts-dejavu-core; ImGui's own font would draw '?').
+TEST_F(ModelScreenTest, TheScreensFontHasTheLoopsPunctuation) {
+  ASSERT_TRUE(gui_->layer->has_screen_font()) << "install fonts-dejavu-core (scripts/packages.txt)";
+  ASSERT_TRUE(gui_->layer->BeginFrame(640, 480, GuiInput()).ok());
+  for (const ImWchar c : {ImWchar(0x2014), ImWchar(0x2192), ImWchar(0x2265), ImWchar(0x00B0), ImWchar(0x00D7)})
+    EXPECT_NE(ImGui::GetFont()->FindGlyphNoFallback(c), nullptr) << "U+" << std::hex << c;
+  ASSERT_TRUE(gui_->layer->EndFrameToImage().ok());
+}
 
 TEST_F(ModelScreenTest, TheViewerShowsTheLayersOrbitsZoomsAndThinsThePointsOnlyWhileMoving) {
   ModelScreenOptions options;
@@ -403,6 +416,100 @@ TEST_F(ModelScreenTest, AStepRunsBesideTheScreenAndCancelKeepsWhatWasSaved) {
   // Nothing left running, and the next step starts.
   ClickButton(screen.get(), "Measure");
   EXPECT_TRUE(const_cast<StepRunner&>(screen->steps()).Wait().ok());
+}
+
+// `viewsphere gui --session S --offscreen --script F --screenshots D`: the same screen as
+// a command, driven by a script of keys, drags and waits.
+TEST_F(ModelScreenTest, TheGuiCommandRunsAScriptAndItsCleanIsTheCli) {
+  const std::string script = dir_ + "/script.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"screenshot": "start.png"},
+    {"key": "b"}, {"key": "\n"},
+    {"key": "l"},
+    {"drag": [[60, 60], [300, 80], [200, 400], [61, 61]]},
+    {"screenshot": "edited.png"},
+    {"key": "z"},
+    {"screenshot": "undone.png"},
+    {"key": "y"},
+    {"key": "s"},
+    {"wait": "steps", "at_least": 1},
+    {"wait": "idle"},
+    {"screenshot": "saved.png"}
+  ]})");
+  const viewsphere_test::RunResult r = viewsphere_test::RunViewsphere(
+      {"gui", "--session", dir_, "--offscreen", "--script", script, "--screenshots", dir_ + "/shots"}, viewsphere_test::WithTimeout(300));
+  ASSERT_EQ(r.exit_code, 0) << viewsphere_test::Describe(r);
+  auto json_of = [&](const std::string& name) {
+    return nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/shots/" + name + ".json"));
+  };
+  const nlohmann::json start = json_of("start"), edited = json_of("edited"), undone = json_of("undone"),
+                       saved = json_of("saved");
+  EXPECT_EQ(start["drawn_in"], "offscreen");
+  EXPECT_EQ(start["cloud"]["points"].get<size_t>(), labelled_->cloud.points_.size());
+  EXPECT_EQ(edited["cloud"]["edits"], nlohmann::json({"delete_box", "delete_polygon"}));
+  EXPECT_LT(edited["cloud"]["points"].get<size_t>(), start["cloud"]["points"].get<size_t>());
+  EXPECT_EQ(undone["cloud"]["edits"], nlohmann::json({"delete_box"}));
+  EXPECT_GT(undone["cloud"]["points"].get<size_t>(), edited["cloud"]["points"].get<size_t>());
+  EXPECT_EQ(saved["step"]["name"], "clean");
+  EXPECT_EQ(saved["step"]["outcome"], "ok") << saved;
+  // What Clean wrote is the screen's cloud, and the CLI on the GUI's list agrees.
+  StatusOr<open3d::geometry::PointCloud> cleaned = ReadCloudPly(dir_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(cleaned.ok()) << cleaned.status().ToString();
+  EXPECT_EQ(cleaned->points_.size(), edited["cloud"]["points"].get<size_t>());
+  EXPECT_EQ(CleanWithEdits(dir_ + "/dense/edits.json"), edited["cloud"]["points"].get<size_t>());
+  // The picture shows the cloud: the viewport is not one flat colour.
+  const cv::Mat image = cv::imread(dir_ + "/shots/start.png");
+  ASSERT_FALSE(image.empty());
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(image(cv::Rect(0, 0, 900, 700)), mean, stddev);
+  EXPECT_GT(stddev[0] + stddev[1] + stddev[2], 10.0);
+}
+
+TEST_F(ModelScreenTest, InAWindowTheModelScreenIsWhatTheWindowShows) {
+  viewsphere_test::VirtualDisplay x;
+  ASSERT_TRUE(x.Start()) << "Xvfb did not start (package xvfb)";
+  const std::string script = dir_ + "/window.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [{"key": "m"}, {"screenshot": "window.png"}, {"key": "q"}]})");
+  const viewsphere_test::RunResult r =
+      viewsphere_test::RunViewsphere({"gui", "--session", dir_, "--script", script, "--screenshots", dir_ + "/win"},
+                                     viewsphere_test::WithTimeout(300).Env("DISPLAY", x.display()));
+  ASSERT_EQ(r.exit_code, 0) << viewsphere_test::Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/win/window.json"));
+  EXPECT_EQ(j["drawn_in"], "window");
+  EXPECT_EQ(j["tool"], "measure");
+  const cv::Mat image = cv::imread(dir_ + "/win/window.png");
+  ASSERT_EQ(image.cols, 1280);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(image(cv::Rect(0, 0, 900, 700)), mean, stddev);
+  EXPECT_GT(stddev[0] + stddev[1] + stddev[2], 10.0);
+}
+
+TEST_F(ModelScreenTest, WithoutADisplayOrAModelTheGuiRefusesClearly) {
+  viewsphere_test::RunResult r =
+      viewsphere_test::RunViewsphere({"gui", "--session", dir_}, viewsphere_test::WithTimeout(60).Env("DISPLAY", ""));
+  EXPECT_EQ(r.exit_code, 3) << viewsphere_test::Describe(r);
+  EXPECT_NE(r.err.find("no display"), std::string::npos) << viewsphere_test::Describe(r);
+  EXPECT_NE(r.err.find("viewsphere report"), std::string::npos) << viewsphere_test::Describe(r);
+  // A folder without a model is named, with what to do.
+  fs::create_directories(dir_ + "/empty");
+  r = viewsphere_test::RunViewsphere({"gui", "--session", dir_ + "/empty", "--offscreen"},
+                                     viewsphere_test::WithTimeout(60));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find(dir_ + "/empty"), std::string::npos) << viewsphere_test::Describe(r);
+  EXPECT_NE(r.err.find("capture or replay into it first"), std::string::npos) << viewsphere_test::Describe(r);
+  // A drag with one point is refused naming the file and the step.
+  viewsphere_test::WriteBytes(dir_ + "/bad.json", R"({"steps": [{"key": "b"}, {"drag": [[1, 2]]}]})");
+  r = viewsphere_test::RunViewsphere({"gui", "--session", dir_, "--offscreen", "--script", dir_ + "/bad.json"},
+                                     viewsphere_test::WithTimeout(60));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("bad.json: step 2: drag needs at least two"), std::string::npos) << viewsphere_test::Describe(r);
+  // The capture screen's waits are not the model screen's.
+  viewsphere_test::WriteBytes(dir_ + "/wait.json", R"({"steps": [{"wait": "complete"}]})");
+  r = viewsphere_test::RunViewsphere({"gui", "--session", dir_, "--offscreen", "--script", dir_ + "/wait.json"},
+                                     viewsphere_test::WithTimeout(60));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("the model screen waits for idle, steps or any"), std::string::npos)
+      << viewsphere_test::Describe(r);
 }
 
 TEST(StepRunnerTest, ProgressLinesGiveTheFraction) {

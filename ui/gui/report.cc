@@ -173,6 +173,7 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
     result.rejected += shot.status == ShotStatus::kRejected ? 1 : 0;
     result.failed += shot.status == ShotStatus::kFailed ? 1 : 0;
     result.unprocessed += shot.status == ShotStatus::kCaptured ? 1 : 0;
+    result.removed += shot.status == ShotStatus::kRemoved ? 1 : 0;
   }
 
   std::vector<std::string> notes;
@@ -314,7 +315,8 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
   std::ostringstream shots_html;
   int listed = 0;
   for (const ShotRecord& shot : snapshot.shots) {
-    if (shot.status != ShotStatus::kRejected && shot.status != ShotStatus::kFailed) continue;
+    if (shot.status != ShotStatus::kRejected && shot.status != ShotStatus::kFailed && shot.status != ShotStatus::kRemoved)
+      continue;
     ++listed;
     std::string thumbnail;
     cv::Mat image = cv::imread((session / shot.file).string(), cv::IMREAD_COLOR);
@@ -346,7 +348,8 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
          << Html(snapshot.header.intrinsics->ParamsString()) << " (" << Html(snapshot.header.intrinsics->source) << ")";
   html << ".</p>\n<p><b>" << result.shots << "</b> shots: " << result.registered << " registered, "
        << result.rejected << " rejected, " << result.failed << " failed, " << result.unprocessed
-       << " not reconstructed yet.";
+       << " not reconstructed yet" << (result.removed > 0 ? ", " + std::to_string(result.removed) + " removed by the person" : "")
+       << ".";
   if (model)
     html << " Model: " << model->model.images.size() << " images, " << model->model.points3D.size() << " points.";
   html << "</p>\n";

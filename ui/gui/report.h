@@ -2,8 +2,8 @@
 // SESSION/report.html and its pictures in SESSION/report/, drawn offscreen
 // (headless GL, no display): the certainty icosahedron from two sides, the
 // cameras around the object from two views, the model (mesh, else cleaned,
-// fused, hull or sparse cloud), every rejected or failed shot with its reason
-// and a thumbnail, and the object's size from measure.json.
+// fused, hull or sparse cloud), every rejected, failed or removed shot with its
+// reason and a thumbnail, and the object's size from measure.json.
 // Reads the session without changing it; only report.html and report/ are
 // (re)written, each file durably (temp + rename).
 #pragma once
@@ -41,7 +41,7 @@ struct ReportFigure {
 struct ReportResult {
   std::string html_path;
   std::vector<ReportFigure> figures;
-  int shots = 0, registered = 0, rejected = 0, failed = 0, unprocessed = 0;
+  int shots = 0, registered = 0, rejected = 0, failed = 0, unprocessed = 0, removed = 0;
   bool has_model = false;
   bool has_coverage = false;
   GuidanceReport coverage;     // valid when has_coverage

@@ -23,8 +23,8 @@ void OnGlfwError(int code, const char* description) {
 
 std::string NoDisplay(const std::string& why) {
   return "no display for the window: " + why +
-         "; run it under `xvfb-run -a`, draw the screens offscreen with --screenshots DIR, or look at a session "
-         "with `viewsphere report DIR`";
+         "; run it under `xvfb-run -a`, draw the screens offscreen (--screenshots DIR for capture and demo, "
+         "--offscreen for gui), or look at a session with `viewsphere report DIR`";
 }
 
 }  // namespace
@@ -93,6 +93,8 @@ void GlfwWindow::OnScroll(GLFWwindow* window, double /*dx*/, double dy) {
   auto* self = static_cast<GlfwWindow*>(glfwGetWindowUserPointer(window));
   if (self) self->wheel_ += static_cast<float>(dy);
 }
+
+void GlfwWindow::RequestClose() { glfwSetWindowShouldClose(window_, GLFW_TRUE); }
 
 bool GlfwWindow::Poll(GuiInput* input) {
   glfwPollEvents();

@@ -34,6 +34,8 @@ class GlfwWindow : public GlContext {
   // Shows `frame` (BGR, the window's size or scaled to it) and swaps; with
   // `shown`, also reads back what the window now holds.
   Status Present(const cv::Mat& frame, cv::Mat* shown = nullptr);
+  // What the window's close button does (the next Poll returns false); scripts use it.
+  void RequestClose();
 
  private:
   GlfwWindow() = default;

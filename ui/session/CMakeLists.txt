@@ -8,3 +8,9 @@ add_library(viewsphere_ui_session STATIC
   operator_run.cc)
 target_link_libraries(viewsphere_ui_session
   PUBLIC viewsphere_guidance viewsphere_recon viewsphere_fixtures viewsphere_capture)
+
+# SessionLoop::RemoveShot on a rendered synthetic session through the real SfM.
+viewsphere_add_test(session_loop_test
+  SOURCES session_loop_test.cc
+  LIBS viewsphere_ui_session viewsphere_fixtures_session
+  TIMEOUT 600)

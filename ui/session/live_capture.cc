@@ -65,6 +65,44 @@ LiveCaptureResult RunLiveCapture(const LiveCaptureOptions& run, const SourceRegi
     }
     return Status::Ok();
   };
+  auto start_worker = [&] {
+    worker = std::make_unique<ShotWorker>(session.loop(), [&localizer](const CaptureLoop& loop, const ShotWorker::Completion&) {
+      if (loop.sfm().HasModel()) (void)localizer.Update(loop.sfm());
+    });
+  };
+  auto remove_shot = [&](SessionStore* store, int id) -> Status {
+    // The shots still in the SfM first: their completions would be recorded over the removal, and the
+    // worker holds the loop the removal replaces.
+    if (worker) {
+      worker->Drain();
+      VS_RETURN_IF_ERROR(apply_completions(store));
+      worker.reset();
+    }
+    // A refusal (no such shot, removed already) changes nothing and the capture goes on.
+    const StatusOr<int> chosen = session.ShotToRemove(*store, id);
+    const StatusOr<ShotRemoval> removal =
+        chosen.ok() ? session.RemoveShot(store, *chosen) : StatusOr<ShotRemoval>(chosen.status());
+    // The removal is on disk but the engine failed: the capture ends with the error (resume rebuilds).
+    if (chosen.ok() && !removal.ok()) return removal.status();
+    if (removal.ok()) {
+      const CaptureLoop& loop = *session.loop();
+      finished = loop.Finished();
+      live.hint = loop.hint();
+      live.has_frame = loop.report().has_frame;
+      live.frame = loop.report().frame;
+      live.pose.reset();  // localized against the model that is gone
+      if (loop.sfm().HasModel())
+        (void)localizer.Update(loop.sfm());
+      else
+        localizer.Clear();
+      if (hooks.info) hooks.info(removal->message);
+    } else if (hooks.warning) {
+      hooks.warning("cannot remove: " + removal.status().message());
+    }
+    if (hooks.on_removed) hooks.on_removed(removal, store->shots(), session.loop()->Snapshot());
+    if (!run.synchronous) start_worker();
+    return Status::Ok();
+  };
 
   RecordEvents events;
   events.info = hooks.info;
@@ -107,11 +145,10 @@ LiveCaptureResult RunLiveCapture(const LiveCaptureOptions& run, const SourceRegi
       if (run.catch_up) VS_RETURN_IF_ERROR(session.CatchUp(store));
       finished = session.loop()->Finished();  // no worker yet: the loop is this thread's
       live.hint = session.loop()->hint();
-      if (!run.synchronous)
-        worker = std::make_unique<ShotWorker>(session.loop(), [&localizer](const CaptureLoop& loop, const ShotWorker::Completion&) {
-          if (loop.sfm().HasModel()) (void)localizer.Update(loop.sfm());
-        });
+      if (!run.synchronous) start_worker();
     }
+    if (saved == nullptr && !final && hooks.poll_removal)
+      if (const std::optional<int> request = hooks.poll_removal()) VS_RETURN_IF_ERROR(remove_shot(store, *request));
     if (saved != nullptr) {
       if (hooks.on_saved) hooks.on_saved(*saved);
       if (run.synchronous) {

@@ -11,6 +11,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "capture/session_recorder.h"
 #include "capture/source_registry.h"
@@ -68,6 +69,17 @@ struct LiveCaptureHooks {
   // the loop right after it. Replays (synchronous) report through SessionLoop's printing only.
   std::function<void(const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome, const LoopSnapshot& after)>
       on_outcome;
+  // Checked before each frame (must not block): a shot the person takes back out, by id, or
+  // kUndoLastShot for the newest one not removed yet; nullopt for none. The loop waits for the shots
+  // still in the SfM, then rebuilds the model without it on the recording thread (SessionLoop::RemoveShot):
+  // no preview meanwhile, so a front end keeps drawing what it has.
+  std::function<std::optional<int>()> poll_removal;
+  // Its outcome, on the recording thread: the removal, or why it was refused (kNotFound,
+  // kFailedPrecondition: nothing changed); every shot's record as the store now has it (the rebuild
+  // may change other shots' statuses); the loop after it.
+  std::function<void(const StatusOr<ShotRemoval>& removal, const std::vector<ShotRecord>& shots,
+                     const LoopSnapshot& after)>
+      on_removed;
 };
 
 struct LiveCaptureResult {

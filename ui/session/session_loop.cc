@@ -188,15 +188,15 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
   ShotOutcome outcome;
   if (result.ok()) {
     outcome = *result;
-    // The loop never saw the unreadable shots: number as the session does.
-    outcome.shot += unreadable_;
+    // The loop never saw the unreadable or removed shots: number as the session does.
+    outcome.shot = shot.id;
   } else {
     // A shot the engine cannot read is a failed shot, not the end of the session.
     const StatusCode code = result.status().code();
     if (code != StatusCode::kCorrupt && code != StatusCode::kInvalidArgument && code != StatusCode::kNotFound)
       return result.status();
     ++unreadable_;
-    outcome.shot = shots_processed_;
+    outcome.shot = shot.id;
     outcome.name = NameOf(shot);
     outcome.file = PathOf(shot);
     outcome.state = ShotState::kFailed;
@@ -237,12 +237,64 @@ Status SessionLoop::Record(SessionStore* store, const ShotRecord& shot, const St
   return Status::Ok();
 }
 
-Status SessionLoop::CatchUp(SessionStore* store) {
-  const std::vector<ShotRecord> shots = store->shots();  // copy: Record() updates the store
+Status SessionLoop::Reprocess(SessionStore* store, const std::string& what) {
+  std::vector<ShotRecord> shots;  // a copy: Record() updates the store
+  for (const ShotRecord& shot : store->shots())
+    if (shot.status != ShotStatus::kRemoved) shots.push_back(shot);
+  const size_t removed = store->shots().size() - shots.size();
   if (!shots.empty() && !options_.json)
-    Print("resuming: re-running the SfM over the " + std::to_string(shots.size()) + " saved shots");
+    Print(what + ": re-running the SfM over the " + std::to_string(shots.size()) + " saved shots" +
+          (removed > 0 ? " (" + std::to_string(removed) + " removed left out)" : ""));
   for (const ShotRecord& shot : shots) VS_RETURN_IF_ERROR(Process(store, shot));
   return Status::Ok();
+}
+
+Status SessionLoop::CatchUp(SessionStore* store) { return Reprocess(store, "resuming"); }
+
+StatusOr<int> SessionLoop::ShotToRemove(const SessionStore& store, int id) const {
+  const std::vector<ShotRecord>& shots = store.shots();
+  if (id == kUndoLastShot) {
+    auto newest = std::find_if(shots.rbegin(), shots.rend(),
+                               [](const ShotRecord& shot) { return shot.status != ShotStatus::kRemoved; });
+    if (newest == shots.rend())
+      return Status(StatusCode::kNotFound, shots.empty() ? "no shot to undo yet" : "every shot is removed already");
+    id = newest->id;
+  }
+  auto shot = std::find_if(shots.begin(), shots.end(), [id](const ShotRecord& s) { return s.id == id; });
+  if (shot == shots.end())
+    return Status(StatusCode::kNotFound, "there is no shot " + std::to_string(id) + " in " + session_dir_ +
+                                             " to remove (shots 1 to " + std::to_string(shots.size()) + ")");
+  if (shot->status == ShotStatus::kRemoved)
+    return Status(StatusCode::kFailedPrecondition, "shot " + std::to_string(id) + " is removed already");
+  return id;
+}
+
+StatusOr<ShotRemoval> SessionLoop::RemoveShot(SessionStore* store, int id) {
+  StatusOr<int> chosen = ShotToRemove(*store, id);
+  VS_RETURN_IF_ERROR(chosen.status());
+  id = *chosen;
+  const auto start = std::chrono::steady_clock::now();
+  // The removal is on disk before the model changes: if the rebuild fails, a resume still leaves it out.
+  VS_RETURN_IF_ERROR(store->UpdateShotStatus(id, ShotStatus::kRemoved, kRemovedByPersonReason));
+  // The old engine closes its database before Start clears the workspace it lives in.
+  loop_.reset();
+  shots_processed_ = unreadable_ = 0;
+  shot_numbers_.clear();
+  failed_by_triage_.clear();
+  rejected_by_finding_.clear();
+  latencies_ms_.clear();
+  ShotRemoval removal;
+  removal.shot_id = id;
+  for (const ShotRecord& kept : store->shots()) removal.shots_reprocessed += kept.status != ShotStatus::kRemoved;
+  if (Status started = Start(store->header()); !started.ok()) return started;
+  VS_RETURN_IF_ERROR(Reprocess(store, "shot " + std::to_string(id) + " removed"));
+  removal.num_registered = loop_->NumRegistered();
+  removal.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  removal.message = "shot " + std::to_string(id) + " removed; " +
+                    (loop_->sfm().HasModel() ? "model has " + std::to_string(removal.num_registered) + " images"
+                                             : "no model (fewer than two shots registered)");
+  Print(removal.message + " (rebuilt in " + Fixed(removal.seconds, 1) + " s)");
+  return removal;
 }
 
 Status SessionLoop::Finish(SessionStore* store) {

@@ -49,6 +49,18 @@ std::string DescribeHint(const Hint& hint);
 // Per-face coverage as a short line ("faces covered 14/18 reachable: ...").
 std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& options);
 
+// SessionLoop::RemoveShot's id for an undo: the newest shot not removed yet.
+inline constexpr int kUndoLastShot = 0;
+
+// What taking a shot back out did.
+struct ShotRemoval {
+  int shot_id = 0;            // the shot removed
+  int shots_reprocessed = 0;  // the session's shots not removed, fed to the new engine in their order
+  int num_registered = 0;     // images in the model after it
+  double seconds = 0.0;       // wall time of the rebuild
+  std::string message;        // "shot 7 removed; model has 12 images"
+};
+
 class SessionLoop {
  public:
   SessionLoop(std::string session_dir, SessionLoopOptions options);
@@ -72,8 +84,19 @@ class SessionLoop {
   Status Record(SessionStore* store, const ShotRecord& shot, const StatusOr<ShotOutcome>& outcome,
                 const LoopSnapshot& after);
 
-  // Re-processes every acknowledged shot of `store` (resume), in order.
+  // Re-processes every acknowledged shot of `store` (resume), in order, except the removed ones.
   Status CatchUp(SessionStore* store);
+
+  // Takes shot `id` (kUndoLastShot: the newest not removed yet) back out: records it in `store` as
+  // kRemoved (kRemovedByPersonReason; its file stays), then replaces the loop by a new one fed the
+  // session's other shots in their order, exactly as resume does (the engine cannot take a shot out of
+  // a model that later shots were registered against; docs/gui.md "Removing a shot"). Not while a
+  // ShotWorker runs the loop. kNotFound for an unknown shot or nothing left to undo, kFailedPrecondition
+  // for one removed already (nothing changes then; ShotToRemove's refusals); any other error comes after
+  // the removal is on disk (a resume then rebuilds without the shot) and leaves no usable loop.
+  StatusOr<ShotRemoval> RemoveShot(SessionStore* store, int id);
+  // The shot RemoveShot(store, id) would remove (kUndoLastShot resolved), or why it refuses.
+  StatusOr<int> ShotToRemove(const SessionStore& store, int id) const;
 
   // Writes SESSION/model, records the shots a final retry registered in
   // `store` (may be null), prints the summary; the Status of the final
@@ -91,6 +114,8 @@ class SessionLoop {
 
  private:
   void Print(const std::string& line) const;
+  // Feeds the session's shots that are not removed through the loop, in order; `what` starts the line.
+  Status Reprocess(SessionStore* store, const std::string& what);
   // The loop's options for this session: workspace, colmap timeout, the
   // header's trusted intrinsics.
   CaptureLoopOptions LoopOptions(const SessionHeader& header) const;

@@ -162,7 +162,8 @@ void AddBenchCommand(CLI::App* app, CommandContext* context) {
   CLI::App* gui_cmd = bench->add_subcommand(
       "gui",
       "Frame times of the capture screen (camera-rate preview) idle and beside the demo's SfM, and of the model\n"
-      "view drawing N points while it orbits; headless unless --window");
+      "view drawing N points while it orbits; headless unless --window; then the time from the Shoot key typed\n"
+      "into the live capture screen to the shot saved (a synthetic camera, headless)");
   gui_cmd->add_option("--seconds", gui->seconds, "seconds per capture-screen measurement")->capture_default_str();
   gui_cmd->add_flag("--window", gui->window, "draw in a GLFW window (needs a display: xvfb-run -a)");
   gui_cmd->add_flag("--no-sfm{false}", gui->with_sfm, "skip the measurement beside the demo's SfM");
@@ -171,6 +172,12 @@ void AddBenchCommand(CLI::App* app, CommandContext* context) {
       ->capture_default_str();
   gui_cmd->add_option("--moving-points", gui->moving_points,
                       "points the model screen draws while the view moves (level of detail)")
+      ->capture_default_str();
+  gui_cmd->add_option("--shots", gui->latency_shots,
+                      "key to shot saved: shots typed into the live screen over a synthetic camera (0 = skip)")
+      ->capture_default_str();
+  gui_cmd->add_option("--shot-spacing", gui->shot_spacing_s, "seconds between those shots")->capture_default_str();
+  gui_cmd->add_option("--latency-camera", gui->latency_camera, "the camera those shots are taken with")
       ->capture_default_str();
   gui_cmd->callback([gui, context] {
     StatusOr<std::vector<GuiBenchRow>> rows = RunGuiBench(*gui);

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 #include <unistd.h>
@@ -15,11 +17,13 @@
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "fixtures/synthetic_session.h"
+#include "fixtures/synthetic_source.h"
 #include "recon/cloud/ply.h"
 #include "ui/gui/capture_screen.h"
 #include "ui/gui/model_screen.h"
 #include "ui/gui/figures.h"
 #include "ui/gui/gui_context.h"
+#include "ui/gui/live_app.h"
 #include "ui/gui/window.h"
 #include "ui/session/operator_run.h"
 
@@ -41,6 +45,78 @@ GuiBenchRow Summarize(const std::string& what, std::vector<double> ms, double se
   return row;
 }
 
+// Key to shot saved over a live camera: the real path of `capture --gui`. The
+// key goes into the screen's input on the screen thread, the screen's Shoot
+// reaches the loop through its mailbox, the recorder takes the next frame
+// through the quality gate and the store saves it (file and journal, durably);
+// timed from the start of the frame whose input carried the key to the saved
+// hook. One shot at a time, `shot_spacing_s` apart, so the SfM of the previous
+// shot runs beside the next one as it does for a person.
+StatusOr<GuiBenchRow> MeasureKeyToShotSaved(const GuiBenchOptions& options) {
+  std::string scratch = "/tmp/bench_gui_shots_XXXXXX";
+  if (::mkdtemp(scratch.data()) == nullptr)
+    return Status(StatusCode::kIoError, "bench gui: cannot create a folder under /tmp");
+  SourceRegistry registry;
+  registry.Register(MakeSyntheticBackend());
+  LiveCaptureOptions capture;
+  capture.record.camera_uri = options.latency_camera;
+  capture.record.session_dir = scratch + "/session";
+  capture.session.loop.final_colmap_adjust = false;
+  LiveScreensOptions screens;
+  screens.width = options.width;
+  screens.height = options.height;
+
+  std::mutex mutex;  // the screen thread types, the loop's thread saves
+  std::vector<double> ms;
+  int typed = 0;
+  bool awaiting_save = false;
+  Clock::time_point keyed_at{};
+  std::optional<Clock::time_point> first_preview_at;
+  const auto started = Clock::now();
+  // Generous: a 2-core machine with the SfM beside it still ends.
+  const auto deadline = started + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                                      30.0 + options.latency_shots * (options.shot_spacing_s + 3.0)));
+  screens.before_frame = [&](const CaptureScreenData& data, GuiInput* input) {
+    std::lock_guard<std::mutex> lock(mutex);
+    const auto now = Clock::now();
+    // The first key a spacing after the camera's first frame (the session and the camera are up by then).
+    if (data.preview.empty() || awaiting_save || typed >= options.latency_shots) return;
+    if (!first_preview_at) first_preview_at = now;
+    const auto spacing = std::chrono::duration<double>(options.shot_spacing_s);
+    if (now - (typed > 0 ? keyed_at : *first_preview_at) < spacing) return;
+    input->keys += ' ';
+    keyed_at = now;
+    awaiting_save = true;
+    ++typed;
+  };
+  screens.on_saved = [&](const ShotRecord&) {
+    const auto now = Clock::now();
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!awaiting_save) return;
+    ms.push_back(1000.0 * std::chrono::duration<double>(now - keyed_at).count());
+    awaiting_save = false;
+  };
+  auto done = [&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    return static_cast<int>(ms.size()) >= options.latency_shots || Clock::now() > deadline;
+  };
+  StatusOr<std::unique_ptr<GlContext>> headless = CreateHeadlessGlContext();
+  VS_RETURN_IF_ERROR(headless.status());
+  StatusOr<LiveScreensResult> result =
+      RunLiveScreens(capture, registry, screens, nullptr, std::move(*headless), done);
+  std::error_code ec;
+  std::filesystem::remove_all(scratch, ec);
+  VS_RETURN_IF_ERROR(result.status());
+  std::lock_guard<std::mutex> lock(mutex);
+  // Shots of one static spot make no model, so the session's end says so; only a capture that saved nothing fails.
+  if (ms.empty() && !result->capture.summary.status.ok()) return result->capture.summary.status;
+  GuiBenchRow row = Summarize("key to shot saved, live " + options.latency_camera, ms, 0.0);
+  if (static_cast<int>(ms.size()) < options.latency_shots)
+    row.what += " (" + std::to_string(ms.size()) + " of " + std::to_string(options.latency_shots) + " saved)";
+  if (row.what.size() > 78) row.what = row.what.substr(0, 75) + "...";  // the table's first column
+  return row;
+}
+
 }  // namespace
 
 Status GuiBenchOptions::Check() const {
@@ -49,6 +125,8 @@ Status GuiBenchOptions::Check() const {
   if (cloud_frames < 1) return Status(StatusCode::kInvalidArgument, "bench gui: --cloud-frames must be >= 1");
   for (int n : cloud_points)
     if (n < 1) return Status(StatusCode::kInvalidArgument, "bench gui: --points must be >= 1");
+  if (latency_shots < 0) return Status(StatusCode::kInvalidArgument, "bench gui: --shots must be >= 0");
+  if (!(shot_spacing_s >= 0.0)) return Status(StatusCode::kInvalidArgument, "bench gui: --shot-spacing must be >= 0");
   return Status::Ok();
 }
 
@@ -110,18 +188,44 @@ StatusOr<std::vector<GuiBenchRow>> RunGuiBench(const GuiBenchOptions& options) {
     cv::resize(previews[id % previews.size()], tile.thumbnail, cv::Size(160, 90));
     data.shots.push_back(tile);
   }
+  // The small 3D view: as many points as it is given at most (ModelViewOf's cap) and a ring of 20 cameras.
+  {
+    auto model = std::make_shared<CaptureModelView>();
+    std::mt19937 rng(3);
+    std::normal_distribution<double> gauss(0.0, 0.4);
+    for (int i = 0; i < 20000; ++i) {
+      model->points.emplace_back(gauss(rng), gauss(rng), std::abs(gauss(rng)));
+      model->colors.emplace_back(0.6f, 0.5f, 0.4f);
+    }
+    for (int i = 0; i < 20; ++i) {
+      const double a = i * 2.0 * 3.14159265358979 / 20;
+      FigureCamera camera;
+      camera.cam_from_world =
+          LookAt(Eigen::Vector3d(4 * std::cos(a), 4 * std::sin(a), 1), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+      model->cameras.push_back(camera);
+    }
+    data.model = model;
+    data.model_revision = 1;
+  }
   CaptureScreen screen((*gui)->layer.get(), (*gui)->renderer.get());
 
   auto measure_screen = [&](const std::string& what) -> StatusOr<GuiBenchRow> {
     std::vector<double> ms;
     const auto start = Clock::now();
-    auto next_preview = start;
-    size_t index = 0;
+    auto next_preview = start, next_pose = start;
+    size_t index = 0, poses = 0;
     while (std::chrono::duration<double>(Clock::now() - start).count() < options.seconds) {
       // The camera delivers at 30 fps: the preview changes every 33 ms.
       if (Clock::now() >= next_preview) {
         data.preview = previews[index++ % previews.size()];
         next_preview += std::chrono::milliseconds(33);
+      }
+      // The live pose is localized at 5 Hz: the model view is redrawn that often.
+      if (Clock::now() >= next_pose) {
+        const double a = 0.02 * static_cast<double>(poses++ % 50);
+        data.live->cam_from_world = LookAt(Eigen::Vector3d(4 * std::cos(a), 4 * std::sin(a), 1),
+                                           Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+        next_pose += std::chrono::milliseconds(200);
       }
       const auto t0 = Clock::now();
       GuiInput input;
@@ -240,6 +344,13 @@ StatusOr<std::vector<GuiBenchRow>> RunGuiBench(const GuiBenchOptions& options) {
     }
     screen->reset();
     std::filesystem::remove_all(session, ec);
+  }
+
+  if (options.latency_shots > 0) {
+    gui->reset();  // the live screens make their own context (and the camera its own)
+    StatusOr<GuiBenchRow> latency = MeasureKeyToShotSaved(options);
+    VS_RETURN_IF_ERROR(latency.status());
+    rows.push_back(*latency);
   }
   return rows;
 }
