@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "ui/gui/figures.h"
+#include "ui/gui/widgets.h"
 
 namespace viewsphere {
 namespace {
@@ -14,14 +15,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 ImU32 Rgb(const Eigen::Vector3i& c, int alpha = 255) { return IM_COL32(c.x(), c.y(), c.z(), alpha); }
-ImVec2 ToIm(const Eigen::Vector2d& p) { return ImVec2(static_cast<float>(p.x()), static_cast<float>(p.y())); }
-Eigen::AlignedBox2d Box(double x0, double y0, double x1, double y1) {
-  return Eigen::AlignedBox2d(Eigen::Vector2d(x0, y0), Eigen::Vector2d(x1, y1));
-}
-Eigen::AlignedBox2d LastItemBox() {
-  const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
-  return Box(a.x, a.y, b.x, b.y);
-}
 double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double c = a.normalized().dot(b.normalized());
   return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi;

@@ -16,28 +16,15 @@
 #include "recon/measure/measure.h"
 #include "recon/sfm/session_model.h"
 #include "ui/gui/figures.h"
+#include "ui/gui/widgets.h"
 
 namespace viewsphere {
 namespace {
 namespace fs = std::filesystem;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kClickSlopPx = 4.0;  // a press that moves less is a click, not a drag
 constexpr float kPanelWidth = 320.0f;
 
-ImVec2 ToIm(const Eigen::Vector2d& p) { return ImVec2(static_cast<float>(p.x()), static_cast<float>(p.y())); }
-Eigen::AlignedBox2d Box(double x0, double y0, double x1, double y1) {
-  return Eigen::AlignedBox2d(Eigen::Vector2d(x0, y0), Eigen::Vector2d(x1, y1));
-}
-Eigen::AlignedBox2d LastItemBox() {
-  const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
-  return Box(a.x, a.y, b.x, b.y);
-}
-std::string Fixed(double v, int digits) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", digits, v);
-  return buffer;
-}
 
 // The object frame the viewer orbits in: the session's volume, else the
 // cameras' centroid with world axes.
@@ -367,15 +354,19 @@ std::optional<Eigen::Vector3d> ModelScreen::Pick(const Eigen::Vector2d& pixel) c
   return points[best->index];
 }
 
-Status ModelScreen::ApplyEdit(const CloudEdit& edit) {
-  if (!editor_) return Status(StatusCode::kFailedPrecondition, "no dense cloud to edit: run Dense first");
+// What went wrong is said on the screen (message_): the person sees it there.
+void ModelScreen::ApplyEdit(const CloudEdit& edit) {
+  if (!editor_) {
+    message_ = "no dense cloud to edit: run Dense first";
+    return;
+  }
   EditContext context;
   context.model = &layers_.model;
   context.volume = layers_.volume ? &*layers_.volume : nullptr;
   StatusOr<size_t> removed = editor_->Apply(edit, context);
   if (!removed.ok()) {
     message_ = EditName(edit) + " failed: " + removed.status().message();
-    return removed.status();
+    return;
   }
   cleaned_points_.clear();
   for (size_t i : editor_->KeptIndices()) cleaned_points_.push_back(layers_.fused->points_[i]);
@@ -383,7 +374,6 @@ Status ModelScreen::ApplyEdit(const CloudEdit& edit) {
              std::to_string(editor_->num_points()) + " left";
   layer_ = ModelLayer::kCleaned;
   scene_dirty_ = true;
-  return Status::Ok();
 }
 
 DeletePlaneEdit ModelScreen::TablePlane() const {

@@ -143,7 +143,7 @@ class ModelScreen {
  private:
   ModelScreen(ModelScreenOptions options, ImGuiLayer* layer, SceneRenderer* renderer);
   Status Reload();
-  Status ApplyEdit(const CloudEdit& edit);
+  void ApplyEdit(const CloudEdit& edit);
   std::optional<Eigen::Vector3d> Pick(const Eigen::Vector2d& pixel) const;
   // The points of the current layer (full detail), model coordinates.
   const std::vector<Eigen::Vector3d>& LayerPoints() const;

@@ -21,6 +21,7 @@
 #include "recon/cloud/ply.h"
 #include "recon/sfm/session_model.h"
 #include "ui/gui/figures.h"
+#include "ui/gui/widgets.h"
 #include "ui/gui/scene_renderer.h"
 #include "ui/session/session_loop.h"
 
@@ -43,12 +44,6 @@ std::string Html(std::string_view text) {
     }
   }
   return out;
-}
-
-std::string Fixed(double value, int digits) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", digits, value);
-  return buffer;
 }
 
 
