@@ -15,7 +15,8 @@ viewsphere_add_test(record_e2e_test
   CLI)
 # replay -> dense -> clean -> mesh -> measure -> export on templeSparseRing
 # (real images), judged by the dataset's truth; every export read by its
-# users' reader (colmap, Open3D, the Khronos glTF validator, nerfstudio's fields).
+# users' reader (colmap, Open3D, the Khronos glTF validator, nerfstudio's fields);
+# then the model screen's two-point measure and a saved box edit on that session.
 viewsphere_add_test(temple_chain_e2e_test
   SOURCES temple_chain_e2e_test.cc
   LIBS viewsphere_recon Open3D::Open3D nlohmann_json::nlohmann_json

@@ -7,6 +7,7 @@
 // are aligned to the true ones (similarity, Umeyama), which carries the true
 // box into the model and checks the reference scale `measure` derived.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -22,6 +23,7 @@
 
 #include "capture/geometry.h"
 #include "capture/stats.h"
+#include "recon/cloud/ply.h"
 #include "recon/measure/export.h"
 #include "recon/sfm/colmap_model.h"
 #include "tests/e2e_util.h"
@@ -250,6 +252,67 @@ TEST(TempleChainE2eTest, ReplayDenseCleanMeshMeasureExportOnRealImages) {
   metric.scale = m_per_unit;
   viewsphere_test::ExpectNerfstudioMatchesModel(e + "/nerfstudio", *model, metric);
   std::printf("[temple chain] %-18s %6.1f s\n", "readers", watch.Lap());
+
+  // The window's model screen on this real session, headless and driven by a
+  // script: the two-point measure between the cleaned cloud's leftmost and
+  // rightmost points in its first view reads their true distance (the
+  // dataset's frame) within 1 %, and a box deleted there and saved is what
+  // `clean --edits` then writes.
+  // A first run says how the view is drawn (its JSON); the clicks go where it projects the points.
+  const std::string first = tmp.Sub("gui_first.json");
+  std::ofstream(first) << "{\"steps\": [{\"screenshot\": \"start.png\"}]}";
+  r = RunStep({"gui", "--session", s, "--offscreen", "--script", first, "--screenshots", tmp.Sub("gui")}, 300, &watch,
+              "gui (view)");
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const nlohmann::json start = nlohmann::json::parse(viewsphere_test::ReadText(tmp.Sub("gui/start.json")), nullptr, false);
+  ASSERT_TRUE(start.contains("view")) << start.dump(2);
+  auto vec = [](const nlohmann::json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); };
+  const nlohmann::json& v = start["view"];
+  const Rigid3d cam_from_model = LookAt(vec(v["eye"]), vec(v["target"]), vec(v["up"]));
+  const double f = 0.5 * v["height"].get<double>() / std::tan(0.5 * v["vertical_fov_deg"].get<double>() * M_PI / 180.0);
+  const Eigen::Vector2d principal(0.5 * v["width"].get<double>(), 0.5 * v["height"].get<double>());
+  const Eigen::Vector2d viewport_min(start["viewport"][0].get<double>(), start["viewport"][1].get<double>());
+  Eigen::Vector2d left(1e9, 0), right(-1e9, 0);
+  StatusOr<open3d::geometry::PointCloud> shown = ReadCloudPly(s + "/dense/cleaned.ply");
+  ASSERT_TRUE(shown.ok()) << shown.status().ToString();
+  for (const Eigen::Vector3d& x : shown->points_) {
+    const Eigen::Vector3d c = cam_from_model * x;
+    if (c.z() <= 0.0) continue;
+    const Eigen::Vector2d p = f * c.head<2>() / c.z() + principal + viewport_min;
+    if (p.x() < left.x()) left = p;
+    if (p.x() > right.x()) right = p;
+  }
+  const std::string script = tmp.Sub("gui.json");
+  std::ofstream(script) << "{\"steps\": [{\"key\": \"m\"}, {\"click\": [" << left.x() + 2 << ", " << left.y()
+                        << "]}, {\"click\": [" << right.x() - 2 << ", " << right.y()
+                        << "]}, {\"screenshot\": \"measure.png\"}, {\"key\": \"b\"}, {\"key\": \"\\n\"},"
+                           " {\"key\": \"s\"}, {\"wait\": \"steps\", \"at_least\": 1}, {\"wait\": \"idle\"},"
+                           " {\"screenshot\": \"saved.png\"}]}";
+  r = RunStep({"gui", "--session", s, "--offscreen", "--script", script, "--screenshots", tmp.Sub("gui")}, 300, &watch,
+              "gui");
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  const nlohmann::json measure_shot =
+      nlohmann::json::parse(viewsphere_test::ReadText(tmp.Sub("gui/measure.json")), nullptr, false);
+  ASSERT_TRUE(measure_shot.contains("measurement")) << measure_shot.dump(2);
+  const nlohmann::json& m = measure_shot["measurement"];
+  ASSERT_EQ(m["picks"].size(), 2u);
+  ASSERT_TRUE(m.contains("distance_mm")) << m.dump();
+  Eigen::Vector3d picks[2];
+  for (int i = 0; i < 2; ++i)
+    picks[i] = Eigen::Vector3d(m["picks"][i][0].get<double>(), m["picks"][i][1].get<double>(),
+                               m["picks"][i][2].get<double>());
+  const double true_mm = 1000.0 * ((true_from_model * picks[0].homogeneous()).head<3>() -
+                                   (true_from_model * picks[1].homogeneous()).head<3>())
+                                      .norm();
+  std::printf("[temple chain] gui two-point measure %.1f mm, true %.1f mm\n", m["distance_mm"].get<double>(), true_mm);
+  EXPECT_GT(true_mm, 50.0) << "the picks should span the temple";
+  EXPECT_NEAR(m["distance_mm"].get<double>(), true_mm, 0.01 * true_mm);
+  const nlohmann::json saved_shot =
+      nlohmann::json::parse(viewsphere_test::ReadText(tmp.Sub("gui/saved.json")), nullptr, false);
+  ASSERT_EQ(saved_shot["step"]["outcome"], "ok") << saved_shot.dump(2);
+  EXPECT_EQ(saved_shot["cloud"]["edits"], nlohmann::json({"automatic", "delete_box"}));
+  EXPECT_LT(saved_shot["cloud"]["points"].get<size_t>(), cleaned);
+  EXPECT_EQ(CloudSize(s + "/dense/cleaned.ply"), saved_shot["cloud"]["points"].get<size_t>());
   std::printf("[temple chain] %-18s %6.1f s\n", "total", total.Lap());
 }
 
