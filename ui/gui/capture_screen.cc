@@ -294,8 +294,13 @@ StatusOr<CaptureScreen::Frame> CaptureScreen::Draw(const CaptureScreenData& data
     banner_color = WouldNotRegisterColor();
     banner = "a shot here would NOT register: " + data.live->message;
   }
+  // Long reasons wrap inside the image's width; the banner grows to hold them.
+  const float wrap = static_cast<float>(std::max(40.0, layout_.banner.sizes().x() - 20.0));
+  const ImVec2 text_size = ImGui::CalcTextSize(banner.c_str(), nullptr, false, wrap);
+  layout_.banner.max().y() = std::max(layout_.banner.max().y(), layout_.banner.min().y() + text_size.y + 16.0);
   draw->AddRectFilled(ToIm(layout_.banner.min()), ToIm(layout_.banner.max()), Rgb(banner_color, 230));
-  draw->AddText(ToIm(layout_.banner.min() + Eigen::Vector2d(10, 8)), IM_COL32(255, 255, 255, 255), banner.c_str());
+  draw->AddText(ImGui::GetFont(), ImGui::GetFontSize(), ToIm(layout_.banner.min() + Eigen::Vector2d(10, 8)),
+                IM_COL32(255, 255, 255, 255), banner.c_str(), nullptr, wrap);
   double text_y = layout_.banner.max().y() + 6;
   auto overlay_line = [&](const std::string& text, ImU32 color) {
     const ImVec2 size = ImGui::CalcTextSize(text.c_str());
