@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <deque>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -335,6 +336,16 @@ TEST(SessionRecorderTest, StopRequestEndsCleanly) {
   EXPECT_EQ(snap.manifest_seq, snap.journal_seq);  // checkpointed on the way out
 }
 
+// A poll_key that gives `keys` one per call, then kNone.
+std::function<RecordKey()> KeysInOrder(std::deque<RecordKey>* keys) {
+  return [keys] {
+    if (keys->empty()) return RecordKey::kNone;
+    const RecordKey k = keys->front();
+    keys->pop_front();
+    return k;
+  };
+}
+
 TEST(SessionRecorderTest, KeysShootOnlyWhenPressed) {
   TempDir tmp;
   std::deque<Step> script;
@@ -346,12 +357,7 @@ TEST(SessionRecorderTest, KeysShootOnlyWhenPressed) {
                                 RecordKey::kShoot, RecordKey::kNone, RecordKey::kQuit};
   Captured out;
   RecordEvents events = out.Events();
-  events.poll_key = [&keys] {
-    if (keys.empty()) return RecordKey::kNone;
-    RecordKey k = keys.front();
-    keys.pop_front();
-    return k;
-  };
+  events.poll_key = KeysInOrder(&keys);
   RecordSummary summary = RecordShots(options, registry, events);
   EXPECT_TRUE(summary.status.ok()) << summary.status.ToString();
   EXPECT_TRUE(summary.interrupted);
@@ -372,12 +378,7 @@ TEST(SessionRecorderTest, AKeyPressedWhileAFrameIsAwaitedShootsThatFrame) {
   std::deque<RecordKey> keys = {RecordKey::kNone, RecordKey::kShoot, RecordKey::kQuit};
   Captured out;
   RecordEvents events = out.Events();
-  events.poll_key = [&keys] {
-    if (keys.empty()) return RecordKey::kNone;
-    RecordKey k = keys.front();
-    keys.pop_front();
-    return k;
-  };
+  events.poll_key = KeysInOrder(&keys);
   RecordSummary summary = RecordShots(options, registry, events);
   EXPECT_TRUE(summary.status.ok()) << summary.status.ToString();
   EXPECT_EQ(summary.shots_saved, 1);

@@ -196,7 +196,7 @@ Status ModelScreen::Reload() {
         }
       }
     }
-    for (size_t i : editor_->KeptIndices()) cleaned_points_.push_back(layers_.fused->points_[i]);
+    RefreshCleanedPoints();
   }
   mesh_points_.clear();
   if (layers_.mesh) mesh_points_ = layers_.mesh->vertices_;
@@ -215,6 +215,12 @@ Status ModelScreen::Reload() {
   measurement_ = Measurement();
   scene_dirty_ = true;
   return Status::Ok();
+}
+
+void ModelScreen::RefreshCleanedPoints() {
+  cleaned_points_.clear();
+  if (!editor_) return;
+  for (size_t i : editor_->KeptIndices()) cleaned_points_.push_back(layers_.fused->points_[i]);
 }
 
 const std::vector<Eigen::Vector3d>& ModelScreen::LayerPoints() const {
@@ -368,8 +374,7 @@ void ModelScreen::ApplyEdit(const CloudEdit& edit) {
     message_ = EditName(edit) + " failed: " + removed.status().message();
     return;
   }
-  cleaned_points_.clear();
-  for (size_t i : editor_->KeptIndices()) cleaned_points_.push_back(layers_.fused->points_[i]);
+  RefreshCleanedPoints();
   message_ = EditName(edit) + " removed " + std::to_string(*removed) + " points; " +
              std::to_string(editor_->num_points()) + " left";
   layer_ = ModelLayer::kCleaned;
@@ -722,8 +727,7 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
   bool redo = button("Redo [y]", can_redo) || (can_redo && input.keys.find('y') != std::string::npos);
   ImGui::EndGroup();
   if ((undo && editor_->Undo()) || (redo && editor_->Redo())) {
-    cleaned_points_.clear();
-    for (size_t i : editor_->KeptIndices()) cleaned_points_.push_back(layers_.fused->points_[i]);
+    RefreshCleanedPoints();
     message_ = std::string(undo ? "undone" : "redone") + "; " + std::to_string(editor_->num_points()) + " points";
     scene_dirty_ = true;
   }

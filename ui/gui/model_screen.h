@@ -143,6 +143,8 @@ class ModelScreen {
  private:
   ModelScreen(ModelScreenOptions options, ImGuiLayer* layer, SceneRenderer* renderer);
   Status Reload();
+  // cleaned_points_ from the editor's kept points (after every edit, undo, redo).
+  void RefreshCleanedPoints();
   void ApplyEdit(const CloudEdit& edit);
   std::optional<Eigen::Vector3d> Pick(const Eigen::Vector2d& pixel) const;
   // The points of the current layer (full detail), model coordinates.
