@@ -30,8 +30,16 @@ viewsphere_add_bench(bench_dense viewsphere_recon_dense viewsphere_fixtures_sess
 # Octree visual hull and its mesh: time vs views, image size, depth (analytic
 # sphere masks). See docs/hull.md.
 viewsphere_add_bench(bench_hull viewsphere_recon_hull Open3D::Open3D CLI11::CLI11)
+# Mask IoU of `segment` (automatic guess, co-segmentation after strokes on
+# 1, 2, 4 shots) on the synthetic plain object and dinoSparseRing. See docs/segment.md.
+viewsphere_add_bench(bench_segment viewsphere_recon_segment viewsphere_fixtures_session CLI11::CLI11 nlohmann_json::nlohmann_json)
 # Cleanup shares and Poisson accuracy on the synthetic world. See docs/cleanup.md.
 viewsphere_add_bench(bench_cleanup viewsphere_fixtures_session viewsphere_recon_cloud CLI11::CLI11)
 # Relative error of the object's height per scale source: synthetic world
 # (EXIF, marker), templeSparseRing (reference length), kermit (EXIF).
 viewsphere_add_bench(bench_measure viewsphere_fixtures_session viewsphere_recon_measure CLI11::CLI11)
+# Issue 14's benchmarks 2 and 5 on the synthetic plain object with true masks:
+# dense alone, visual hull, photo hull, filled cloud against the true surface
+# (F-score, volume IoU), and the hull's time at 50 shots ~1 MP, depth 8. See docs/hull.md.
+viewsphere_add_bench(bench_silhouettes viewsphere_recon_hull viewsphere_recon_dense viewsphere_fixtures_session
+                     Open3D::Open3D CLI11::CLI11)

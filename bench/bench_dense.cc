@@ -78,8 +78,14 @@ std::optional<DenseSummary> TimedDense(const std::string& dir, const DenseOption
   return *summary;
 }
 
-int RunSynthetic(const std::string& dir, int views, int width, int height, const DenseOptions& options, bool masks) {
-  const SyntheticWorld world{SyntheticSceneOptions()};
+// `compare_masks`: the same session (masks written) run twice, without and
+// with its masks, so time and F-score of the two compare in one run (issue 14,
+// benchmark 3; seed 004 reports 3 h without silhouettes, 8 min with).
+int RunSynthetic(const std::string& dir, int views, int width, int height, const DenseOptions& options, bool masks,
+                 SyntheticSceneOptions::Object object, bool compare_masks) {
+  SyntheticSceneOptions scene;
+  scene.object = object;
+  const SyntheticWorld world{scene};
   std::error_code ec;
   if (!fs::exists(fs::path(dir) / "truth.json", ec)) {
     auto renderer = Renderer::Create();
@@ -103,26 +109,33 @@ int RunSynthetic(const std::string& dir, int views, int width, int height, const
   }
   auto truth = ReadSyntheticSessionTruth(dir);
   if (!truth.ok()) return 1;
-  fs::remove_all(fs::path(dir) / "dense", ec);
-  double cpu_s = 0.0;
-  const std::optional<DenseSummary> summary = TimedDense(dir, options, &cpu_s);
-  if (!summary) return 1;
-  std::printf("synthetic %s: %d views %dx%d, max image size %d, iterations %d, neighbors %d, masks %s\n", dir.c_str(),
-              views, width, height, options.max_image_size, options.patch_match.num_iterations,
-              options.view_selection.num_neighbors, masks ? "yes" : "no");
-  PrintSummary(*summary, cpu_s);
-  auto cloud = ReadCloudPly(summary->fused_path);
-  if (!cloud.ok()) return 1;
-  std::vector<Eigen::Vector3d> points, reference;
-  points = cloud->points_;
+  std::vector<Eigen::Vector3d> reference;
   for (const SurfaceSample& s : world.SampleSurface(200000, 11, true))
     reference.push_back(truth->model_from_world.Apply(s.position));
   const double size_model = truth->object_dimensions_mm.maxCoeff() / 1000.0 * truth->model_from_world.scale;
-  for (double fraction : {0.005, 0.01, 0.02}) {
-    const CloudAccuracy acc = EvaluatePointCloud(points, reference, fraction * size_model);
-    std::printf("  tau %.1f %% of object size (%.2f mm): accuracy %.3f completeness %.3f F %.3f (median error %.2f mm)\n",
-                100 * fraction, fraction * size_model / truth->model_from_world.scale * 1000, acc.accuracy,
-                acc.completeness, acc.fscore, acc.median_error / truth->model_from_world.scale * 1000);
+  std::vector<bool> runs = {masks};
+  if (compare_masks) runs = {false, true};
+  for (bool use_masks : runs) {
+    DenseOptions run = options;
+    run.use_masks = use_masks;
+    fs::remove_all(fs::path(dir) / "dense", ec);
+    double cpu_s = 0.0;
+    const std::optional<DenseSummary> summary = TimedDense(dir, run, &cpu_s);
+    if (!summary) return 1;
+    std::printf("synthetic %s (object %s): %d views %dx%d, max image size %d, iterations %d, neighbors %d, masks %s\n",
+                dir.c_str(), SyntheticObjectName(object), views, width, height, run.max_image_size,
+                run.patch_match.num_iterations, run.view_selection.num_neighbors, use_masks ? "yes" : "no");
+    PrintSummary(*summary, cpu_s);
+    auto cloud = ReadCloudPly(summary->fused_path);
+    if (!cloud.ok()) return 1;
+    const std::vector<Eigen::Vector3d>& points = cloud->points_;
+    std::printf("  %zu fused points\n", points.size());
+    for (double fraction : {0.005, 0.01, 0.02}) {
+      const CloudAccuracy acc = EvaluatePointCloud(points, reference, fraction * size_model);
+      std::printf("  tau %.1f %% of object size (%.2f mm): accuracy %.3f completeness %.3f F %.3f (median error %.2f mm)\n",
+                  100 * fraction, fraction * size_model / truth->model_from_world.scale * 1000, acc.accuracy,
+                  acc.completeness, acc.fscore, acc.median_error / truth->model_from_world.scale * 1000);
+    }
   }
   return 0;
 }
@@ -226,7 +239,8 @@ int main(int argc, char** argv) {
   std::string dir = (fs::temp_directory_path() / "vs_bench_dense").string();
   std::string temple = "/work/shared/datasets/middlebury_templeSparseRing";
   int views = 50, width = 1152, height = 864;
-  bool masks = false, run_synthetic = true, run_temple = true;
+  bool masks = false, run_synthetic = true, run_temple = true, compare_masks = false;
+  std::string object = "textured";
   DenseOptions options;
   options.backend = DenseBackend::kCpu;
   app.add_option("--dir", dir, "work folder (the synthetic session is kept and reused)");
@@ -234,15 +248,24 @@ int main(int argc, char** argv) {
   app.add_option("--width", width, "synthetic image width");
   app.add_option("--height", height, "synthetic image height");
   app.add_flag("--masks", masks, "write and use object masks");
+  app.add_flag("--compare-masks", compare_masks, "write masks, run dense without and then with them (same session)");
+  app.add_option("--object", object, "synthetic object: textured, weak-top or plain")->capture_default_str();
   app.add_option("--temple", temple, "templeSparseRing folder");
   app.add_flag("!--no-synthetic", run_synthetic, "skip the synthetic world");
   app.add_flag("!--no-temple", run_temple, "skip templeSparseRing");
   AddDenseFlags(&app, &options);
   CLI11_PARSE(app, argc, argv);
+  const std::optional<SyntheticSceneOptions::Object> kind = ParseSyntheticObject(object);
+  if (!kind) {
+    std::fprintf(stderr, "--object %s: use textured, weak-top or plain\n", object.c_str());
+    return 2;
+  }
+  masks = masks || compare_masks;
   int rc = 0;
   if (run_synthetic)
-    rc |= RunSynthetic(dir + "/synthetic_" + std::to_string(views) + "_" + std::to_string(width) + (masks ? "_m" : ""),
-                       views, width, height, options, masks);
+    rc |= RunSynthetic(dir + "/synthetic_" + std::string(SyntheticObjectName(*kind)) + "_" + std::to_string(views) + "_" +
+                           std::to_string(width) + (masks ? "_m" : ""),
+                       views, width, height, options, masks, *kind, compare_masks);
   if (run_temple) rc |= RunTemple(temple, dir + "/temple", options);
   return rc;
 }

@@ -537,15 +537,11 @@ ConfigStatus ConfigureReplayPacing(StreamConfig* config, const ReplayPacing& pac
 // ---------------------------------------------------------------------------
 // FolderSource
 
-namespace {
-
-bool HasImageExtension(const fs::path& path) {
+bool HasImageExtension(const std::string& path) {
   static const std::set<std::string> kExtensions = {".jpg", ".jpeg", ".png", ".tif", ".tiff",
                                                     ".bmp", ".ppm", ".pgm"};
-  return kExtensions.count(Lower(path.extension().string())) > 0;
+  return kExtensions.count(Lower(fs::path(path).extension().string())) > 0;
 }
-
-}  // namespace
 
 FolderSource::FolderSource(std::string dir, FolderSourceOptions options)
     : dir_(std::move(dir)), options_(std::move(options)) {
@@ -667,7 +663,7 @@ Status FolderSource::DoOpen() {
       const std::string name = it->path().filename().string();
       if (name.empty() || name[0] == '.') continue;
       std::error_code file_ec;
-      if (!it->is_regular_file(file_ec) || !HasImageExtension(it->path())) continue;
+      if (!it->is_regular_file(file_ec) || !HasImageExtension(it->path().string())) continue;
       items_.push_back({it->path().string(), name, std::nullopt});
     }
     if (ec)

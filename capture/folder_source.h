@@ -97,6 +97,10 @@ StatusOr<bool> ParseReplayPacingParam(const UriLocation& uri, const UriParam& pa
 // Parses the part of a folder: URI after the scheme ("/path/dir?fps=5&loop=0").
 StatusOr<FolderSourceOptions> ParseFolderLocation(const std::string& location, std::string* dir);
 
+// True for the file extensions a folder replay reads (jpg, jpeg, png, tif,
+// tiff, bmp, ppm, pgm; any case).
+bool HasImageExtension(const std::string& path);
+
 // Natural order: digit runs compare by value, so "frame_2" < "frame_10".
 bool NaturalLess(const std::string& a, const std::string& b);
 

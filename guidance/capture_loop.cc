@@ -316,7 +316,13 @@ StatusOr<ObjectVolume> CaptureLoop::Volume() const {
     const double pad = options_.volume_padding * std::max(hi - lo, 0.1 * frame.radius);
     volume.box_min[axis] = lo - pad;
     volume.box_max[axis] = hi + pad;
+    if (options_.guidance.UsesSilhouettes()) {
+      const double reach = options_.silhouette_volume_radii * frame.radius;
+      volume.box_max[axis] = reach;
+      volume.box_min[axis] = axis == 2 ? std::clamp(lo - pad, -reach, 0.5 * reach) : -reach;
+    }
   }
+  if (options_.guidance.UsesSilhouettes()) volume.source = "guidance (silhouettes: sides and top from the radius)";
   return volume;
 }
 

@@ -73,6 +73,10 @@ struct CaptureLoopOptions {
   double volume_quantile = 0.02;
   // ... grown by this fraction of its size on every side.
   double volume_padding = 0.1;
+  // With silhouette coverage (a textureless object) the points are the table
+  // around the object, not the object: the box's sides and top are then this
+  // many object radii from the centre, and only its floor comes from the points.
+  double silhouette_volume_radii = 1.25;
   Status Check() const;
 };
 

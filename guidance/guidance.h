@@ -30,6 +30,12 @@ struct GuidanceOptions {
   ExaminationOptions examination;
   TriageOptions triage;
   PairSelectionOptions pairs;
+  // Silhouette coverage on (CertaintyOptions::silhouette_views_per_sample =
+  // kSilhouetteViewsPerSample): for textureless objects whose shape comes
+  // from masks and the hull (`--silhouettes`, `demo --object plain`).
+  void UseSilhouettes() { certainty.silhouette_views_per_sample = kSilhouetteViewsPerSample; }
+  bool UsesSilhouettes() const { return certainty.silhouette_views_per_sample > 0.0; }
+  static constexpr double kSilhouetteViewsPerSample = 1.5;
   // Each part's Check(), plus: the azimuth and replenish steps stay below the
   // matching window, so a hinted shot is always matched with its neighbours.
   Status Check() const;

@@ -149,7 +149,11 @@ CompletenessVerdict JudgeCompleteness(const std::vector<FaceCertainty>& faces, c
       continue;
     }
     ++reachable;
-    if (face.certainty >= options.certain_threshold) continue;
+    if (face.certainty >= options.certain_threshold) {
+      if (face.point_certainty < options.certain_threshold && face.silhouette_certainty > face.point_certainty)
+        verdict.silhouette_only_faces.push_back(face.face);
+      continue;
+    }
     const int attempts = face.face < static_cast<int>(face_attempts.size()) ? face_attempts[static_cast<size_t>(face.face)] : 0;
     (attempts >= options.max_attempts_per_face ? verdict.given_up_faces : verdict.missing_faces).push_back(face.face);
   }
@@ -171,6 +175,16 @@ CompletenessVerdict JudgeCompleteness(const std::vector<FaceCertainty>& faces, c
     verdict.message += JoinFaceNames(verdict.finished ? verdict.given_up_faces : verdict.missing_faces, icosahedron);
     verdict.message += verdict.finished ? " (too few features there: add light or texture nearby, or accept the gap)."
                                         : ".";
+  }
+  if (!verdict.silhouette_only_faces.empty()) {
+    char line[200];
+    std::snprintf(line, sizeof(line),
+                  " %zu covered face(s) are seen by the shots but SfM found too few points there (no texture?): ",
+                  verdict.silhouette_only_faces.size());
+    verdict.message += line;
+    verdict.message += JoinFaceNames(verdict.silhouette_only_faces, icosahedron);
+    verdict.message +=
+        ". Their shape comes from the silhouettes: `viewsphere segment DIR`, then `viewsphere hull DIR --photo`.";
   }
   if (!verdict.unreachable_faces.empty()) {
     bool all_bottom = true;

@@ -109,6 +109,9 @@ struct CompletenessVerdict {
   std::vector<int> missing_faces;      // reachable faces still below the threshold
   std::vector<int> given_up_faces;     // reachable faces that stayed uncovered after max_attempts_per_face
   std::vector<int> unreachable_faces;  // faces pointing into the support plane
+  // Covered faces whose points alone leave them below the threshold: only the
+  // silhouettes (CertaintyOptions::silhouette_views_per_sample) cover them.
+  std::vector<int> silhouette_only_faces;
   std::string message;
 };
 

@@ -135,6 +135,12 @@ Status CertaintyOptions::Check() const {
     return Status(StatusCode::kInvalidArgument, "certainty: support_elevation_deg must be in [-90, 90]");
   if (!(min_sample_elevation_deg >= -90.0 && min_sample_elevation_deg <= 90.0))
     return Status(StatusCode::kInvalidArgument, "certainty: min_sample_elevation_deg must be in [-90, 90]");
+  if (!(silhouette_views_per_sample >= 0.0))
+    return Status(StatusCode::kInvalidArgument, "certainty: silhouette_views_per_sample must be >= 0 (0 = off)");
+  if (!(silhouette_kernel_deg > 0.0 && silhouette_kernel_deg <= 90.0))
+    return Status(StatusCode::kInvalidArgument, "certainty: silhouette_kernel_deg must be in (0, 90]");
+  if (!(silhouette_max_off_axis_deg > 0.0 && silhouette_max_off_axis_deg <= 90.0))
+    return Status(StatusCode::kInvalidArgument, "certainty: silhouette_max_off_axis_deg must be in (0, 90]");
   return Status::Ok();
 }
 
@@ -150,6 +156,7 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
     std::vector<Eigen::Vector3d> directions;
     std::vector<char> reachable;
     std::vector<double> accumulated;
+    std::vector<double> silhouette;  // weighted views of the object centre (silhouette coverage)
   };
   std::vector<FaceSamples> samples(Icosahedron::kNumFaces);
   std::vector<FaceCertainty> result(Icosahedron::kNumFaces);
@@ -158,6 +165,7 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
     s.directions = icosahedron.SampleDirections(f, options.face_subdivision);
     for (const Eigen::Vector3d& d : s.directions) s.reachable.push_back(d.z() >= sample_z ? 1 : 0);
     s.accumulated.assign(s.directions.size(), 0.0);
+    s.silhouette.assign(s.directions.size(), 0.0);
     result[static_cast<size_t>(f)].face = f;
   }
 
@@ -209,15 +217,46 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
     }
   }
 
+  // Silhouette coverage: each camera looking at the object sees its outline
+  // from the camera's direction (the object centre stands for the object).
+  const bool silhouettes = options.silhouette_views_per_sample > 0.0;
+  if (silhouettes) {
+    const double cos_silhouette_kernel = std::cos(options.silhouette_kernel_deg * kDeg);
+    const double cos_off_axis = std::cos(options.silhouette_max_off_axis_deg * kDeg);
+    for (const CameraPose& camera : view.cameras) {
+      if (!camera.registered) continue;
+      const Eigen::Vector3d center_in_camera = camera.cam_from_world * frame.center;
+      if (center_in_camera.z() <= 0.0 || center_in_camera.normalized().z() < cos_off_axis) continue;
+      const Eigen::Vector3d c = centers.at(camera.image_id);
+      if (c.norm() < 1e-12) continue;
+      const Eigen::Vector3d d = c.normalized();
+      const double weight = std::min(1.0, median_distance / c.norm());
+      for (int f = 0; f < Icosahedron::kNumFaces; ++f) {
+        FaceSamples& s = samples[static_cast<size_t>(f)];
+        for (size_t k = 0; k < s.directions.size(); ++k) {
+          const double dot = s.directions[k].dot(d);
+          if (dot < cos_silhouette_kernel) continue;
+          const double angle = std::acos(std::min(1.0, dot)) / kDeg;
+          s.silhouette[k] += weight * (1.0 - angle / options.silhouette_kernel_deg);
+        }
+      }
+    }
+  }
+
   for (int f = 0; f < Icosahedron::kNumFaces; ++f) {
     FaceCertainty& out = result[static_cast<size_t>(f)];
     const FaceSamples& s = samples[static_cast<size_t>(f)];
     const Eigen::Vector3d& normal = icosahedron.face(f).normal;
-    double sum = 0.0;
+    double sum = 0.0, point_sum = 0.0, silhouette_sum = 0.0;
     double weakest = 2.0, weakest_alignment = -2.0;
     for (size_t k = 0; k < s.directions.size(); ++k) {
       if (!s.reachable[k]) continue;
-      const double coverage = std::min(1.0, s.accumulated[k] / options.observations_per_sample);
+      const double from_points = std::min(1.0, s.accumulated[k] / options.observations_per_sample);
+      const double from_views =
+          silhouettes ? std::min(1.0, s.silhouette[k] / options.silhouette_views_per_sample) : 0.0;
+      const double coverage = std::max(from_points, from_views);
+      point_sum += from_points;
+      silhouette_sum += from_views;
       sum += coverage;
       ++out.num_samples;
       // Ties (typically all zero) go to the sample nearest the face centre.
@@ -230,6 +269,8 @@ std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, 
     }
     out.reachable = normal.z() >= support_z && out.num_samples > 0;
     out.certainty = out.num_samples > 0 ? sum / out.num_samples : 0.0;
+    out.point_certainty = out.num_samples > 0 ? point_sum / out.num_samples : 0.0;
+    out.silhouette_certainty = out.num_samples > 0 ? silhouette_sum / out.num_samples : 0.0;
     out.weakest_coverage = out.num_samples > 0 ? weakest : 0.0;
     if (out.num_samples == 0) out.weakest_direction = normal;
   }

@@ -82,6 +82,16 @@ struct CertaintyOptions {
   // the camera stays above the object's centre, so directions from the points
   // toward it hardly ever point below the horizon.
   double min_sample_elevation_deg = -5.0;
+  // Silhouette coverage, for an object without texture whose shape will come
+  // from its masks and the visual hull (issue 14): every registered camera
+  // whose optical axis passes within `silhouette_max_off_axis_deg` of the
+  // object centre observes the object from its direction, as a point would,
+  // whether or not SfM found points there. This many such views (weighted
+  // within `silhouette_kernel_deg`) saturate a face sample. 0 = off: points
+  // only, seed 002's rule.
+  double silhouette_views_per_sample = 0.0;
+  double silhouette_kernel_deg = 40.0;
+  double silhouette_max_off_axis_deg = 25.0;
   Status Check() const;
 };
 
@@ -95,6 +105,11 @@ struct FaceCertainty {
   // where a replenish hint aims.
   Eigen::Vector3d weakest_direction = Eigen::Vector3d::UnitZ();
   double weakest_coverage = 0.0;
+  // With silhouette coverage on: the face's certainty from the points alone
+  // and from the views alone (`certainty` takes the better of the two per
+  // sample); without it, point_certainty = certainty and silhouette_certainty = 0.
+  double point_certainty = 0.0;
+  double silhouette_certainty = 0.0;
 };
 
 // Certainty of every face (index = face index) of `icosahedron` in `frame`.

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "guidance/hints.h"
 #include "guidance/test_layouts.h"
 
 namespace viewsphere {
@@ -195,6 +196,59 @@ TEST(CertaintyTest, BackgroundAndWeakPointsAreIgnored) {
   }
   const auto after = ComputeFaceCertainty(cluttered, frame, ico, CertaintyOptions());
   for (int f = 0; f < 20; ++f) EXPECT_DOUBLE_EQ(after[static_cast<size_t>(f)].certainty, before[static_cast<size_t>(f)].certainty);
+}
+
+// A textureless object: the cameras walk the band and the top, but SfM found
+// no point on the object. Points alone cover nothing; with silhouette
+// coverage the views cover every reachable face, and the faces covered that
+// way are told apart (point_certainty stays 0). A ring alone still leaves the
+// top uncovered: the silhouettes see only what the cameras face.
+TEST(CertaintyTest, SilhouettesCoverWhatTheViewsSeeWherePointsAreMissing) {
+  const Icosahedron ico;
+  Scene scene = MakeScene(24, /*with_top=*/true);
+  scene.points.clear();
+  const ObjectFrame frame = TrueFrame(scene.gauge);
+  const ReconstructionView view = MakeView(Cameras(scene.shots), scene.points, scene.gauge);
+  const auto points_only = ComputeFaceCertainty(view, frame, ico, CertaintyOptions());
+  CertaintyOptions options;
+  options.silhouette_views_per_sample = 1.5;
+  const auto with_silhouettes = ComputeFaceCertainty(view, frame, ico, options);
+  for (int f = 0; f < 20; ++f) {
+    const FaceCertainty& p = points_only[static_cast<size_t>(f)];
+    const FaceCertainty& s = with_silhouettes[static_cast<size_t>(f)];
+    EXPECT_EQ(p.certainty, 0.0) << f;
+    EXPECT_EQ(p.silhouette_certainty, 0.0) << f;
+    EXPECT_EQ(s.point_certainty, 0.0) << f;
+    EXPECT_DOUBLE_EQ(s.certainty, s.silhouette_certainty) << f;
+    if (s.reachable) EXPECT_GE(s.certainty, 0.6) << ico.FaceName(f) << " is seen by the shots";
+  }
+  // The verdict: complete, and every reachable face is named as covered by the silhouettes only.
+  HintOptions hints;
+  const std::vector<int> attempts(20, 0);
+  const CompletenessVerdict verdict = JudgeCompleteness(with_silhouettes, attempts, ico, hints);
+  EXPECT_TRUE(verdict.complete) << verdict.message;
+  EXPECT_EQ(verdict.silhouette_only_faces.size(), 15u);
+  EXPECT_NE(verdict.message.find("SfM found too few points there"), std::string::npos) << verdict.message;
+  EXPECT_NE(verdict.message.find("viewsphere hull"), std::string::npos) << verdict.message;
+  const CompletenessVerdict without = JudgeCompleteness(points_only, attempts, ico, hints);
+  EXPECT_FALSE(without.complete);
+  EXPECT_TRUE(without.silhouette_only_faces.empty());
+  // The ring alone (the first 12 shots, 20° up): band covered, top not.
+  const std::vector<Rigid3d> all = Cameras(scene.shots);
+  const ReconstructionView ring = MakeView({all.begin(), all.begin() + 12}, scene.points, scene.gauge);
+  for (const FaceCertainty& face : ComputeFaceCertainty(ring, frame, ico, options)) {
+    if (ico.face(face.face).band == FaceBand::kTop) EXPECT_LT(face.certainty, 0.6) << ico.FaceName(face.face);
+    if (ico.face(face.face).band == FaceBand::kBand) EXPECT_GE(face.certainty, 0.6) << ico.FaceName(face.face);
+  }
+  // Cameras that look away from the object observe nothing of it.
+  ReconstructionView away = view;
+  for (CameraPose& camera : away.cameras) {
+    camera.cam_from_world =
+        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY())), Eigen::Vector3d::Zero()) *
+        camera.cam_from_world;
+  }
+  for (const FaceCertainty& face : ComputeFaceCertainty(away, frame, ico, options))
+    EXPECT_EQ(face.silhouette_certainty, 0.0) << face.face;
 }
 
 TEST(CertaintyTest, SupportElevationDecidesReachability) {

@@ -7,6 +7,14 @@ viewsphere_add_test(loop_e2e_test
   LIBS viewsphere_fixtures viewsphere_recon
   TIMEOUT 600
   CLI)
+# replay --poses (known cameras) end to end: a synthetic walk at its true
+# poses, measure's scale from them, resume from the session's copy, every bad
+# input refused naming the file, the Middlebury dino ring with its true cameras.
+viewsphere_add_test(poses_e2e_test
+  SOURCES poses_e2e_test.cc
+  LIBS viewsphere_fixtures viewsphere_recon
+  TIMEOUT 600
+  CLI)
 # `viewsphere record` / `session info` end to end.
 viewsphere_add_test(record_e2e_test
   SOURCES record_e2e_test.cc

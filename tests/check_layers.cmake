@@ -15,6 +15,7 @@ set(rooms
   fixtures
   recon/sfm
   recon/cloud
+  recon/segment
   recon/dense
   recon/hull
   recon/measure
@@ -31,9 +32,10 @@ set(allow_fixtures_session capture fixtures recon/sfm)
 set(allow_fixtures         capture fixtures)
 set(allow_recon/sfm        capture recon/sfm)
 set(allow_recon/cloud      capture recon/sfm recon/cloud)
-set(allow_recon/dense      capture recon/sfm recon/cloud recon/dense)
-set(allow_recon/hull       capture recon/sfm recon/cloud recon/hull)
-set(allow_recon/measure    capture recon/sfm recon/cloud recon/dense recon/hull recon/measure)
+set(allow_recon/segment    capture recon/sfm recon/segment)
+set(allow_recon/dense      capture recon/sfm recon/cloud recon/segment recon/dense)
+set(allow_recon/hull       capture recon/sfm recon/cloud recon/segment recon/dense recon/hull)
+set(allow_recon/measure    capture recon/sfm recon/cloud recon/segment recon/dense recon/hull recon/measure)
 set(allow_guidance         capture recon/sfm guidance)
 set(allow_ui/session       capture recon fixtures guidance ui/session)
 set(allow_ui/cli           capture recon fixtures guidance ui/session ui/gui ui/cli)

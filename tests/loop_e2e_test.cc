@@ -659,5 +659,35 @@ TEST(LoopE2eTest, DemoWeakTopCoversTheWeakTopFromAbove) {
   EXPECT_GE(registered_from_above, 2) << "the weak top was not covered by registered shots from above";
 }
 
+// `demo --object plain`: a textureless object on the textured table. SfM
+// registers the shots on the table's features but finds few points on the
+// object; the coverage counts what the shots see (silhouette coverage, on
+// for the plain object), says which faces only the silhouettes cover, and
+// points to `segment` and `hull`.
+TEST(LoopE2eTest, DemoPlainObjectIsCoveredBySilhouettesAndSaysSo) {
+  TempDir tmp;
+  std::vector<std::string> args = {"demo", "--object", "plain", "--session", tmp.Sub("plain"), "--max-shots", "45"};
+  args.insert(args.end(), kSmallDemo.begin(), kSmallDemo.end());
+  const RunResult r = RunViewsphere(args, WithTimeout(290));
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_NE(r.out.find("the object is completely covered"), std::string::npos) << Describe(r);
+  const size_t at = r.out.rfind("coverage: ");
+  ASSERT_NE(at, std::string::npos) << Describe(r);
+  int covered = -1, reachable = -2, by_silhouettes = -3;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at, "coverage: %d/%d reachable faces covered (%d by the silhouettes only)",
+                        &covered, &reachable, &by_silhouettes),
+            3)
+      << Describe(r);
+  EXPECT_EQ(covered, reachable);
+  EXPECT_GE(by_silhouettes, 1);
+  EXPECT_NE(r.out.find("SfM found too few points there"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.out.find("viewsphere segment"), std::string::npos) << Describe(r);
+  const SessionSnapshot snapshot = VerifySession(tmp.Sub("plain"));
+  ASSERT_TRUE(snapshot.status().ok()) << snapshot.status().ToString();
+  EXPECT_EQ(snapshot.header.camera.uri.rfind("synthetic:plain", 0), 0u) << snapshot.header.camera.uri;
+  EXPECT_EQ(snapshot.header.options["app"]["object"], "plain");
+  EXPECT_EQ(snapshot.header.options["app"]["silhouettes"], true);
+}
+
 }  // namespace
 }  // namespace viewsphere

@@ -349,17 +349,38 @@ StatusOr<MeshSessionReport> MeshSession(const std::string& session_dir, const Me
   const fs::path session(session_dir);
   std::error_code ec;
   if (!fs::is_directory(session, ec)) return Status(StatusCode::kNotFound, "session " + session_dir + " does not exist");
+  // The most complete cloud first: filled.ply is the cleaned (else fused)
+  // cloud with the hull's plausible points where stereo left holes (`hull --fill`).
+  const fs::path filled = session / "dense" / "filled.ply";
   const fs::path cleaned = session / "dense" / "cleaned.ply";
   const fs::path fused = session / "dense" / "fused.ply";
-  if (fs::exists(cleaned, ec)) {
-    report.input_path = cleaned.string();
-  } else if (fs::exists(fused, ec)) {
-    report.input_path = fused.string();
-  } else {
-    return Status(StatusCode::kNotFound, "neither " + cleaned.string() + " nor " + fused.string() +
-                                             " exists; run `viewsphere dense " + session_dir + "` (and `clean`) first");
-  }
+  const fs::path hull = session / "hull" / "hull.ply";
   report.output_path = (session / "mesh" / "mesh.ply").string();
+  for (const fs::path& candidate : {filled, cleaned, fused}) {
+    if (fs::exists(candidate, ec)) {
+      report.input_path = candidate.string();
+      break;
+    }
+  }
+  if (report.input_path.empty() && fs::exists(hull, ec)) {
+    // No dense cloud at all (an object stereo cannot see): the surface is the
+    // hull's own watertight mesh, already coloured from the shots.
+    StatusOr<TriangleMesh> hull_mesh = ReadMeshPly(hull.string());
+    if (!hull_mesh.ok()) return hull_mesh.status();
+    if (hull_mesh->triangles_.empty())
+      return Status(StatusCode::kFailedPrecondition, hull.string() + " holds no triangles; rerun `viewsphere hull " + session_dir + "`");
+    report.input_path = hull.string();
+    report.from_hull = true;
+    report.mesh.triangles = hull_mesh->triangles_.size();
+    if (progress) progress("no dense cloud: the mesh is the hull's surface (" + hull.string() + ")");
+    VS_RETURN_IF_ERROR(WriteMeshPly(report.output_path, *hull_mesh));
+    return report;
+  }
+  if (report.input_path.empty()) {
+    return Status(StatusCode::kNotFound, "none of " + filled.string() + ", " + cleaned.string() + ", " + fused.string() +
+                                             " or " + hull.string() + " exists; run `viewsphere dense " + session_dir +
+                                             "` (and `clean`), or `segment` and `hull` for an object without texture");
+  }
   StatusOr<PointCloud> cloud = ReadCloudPly(report.input_path);
   if (!cloud.ok()) return cloud.status();
   if (cloud->points_.empty()) {

@@ -5,7 +5,7 @@
 // vertex colours sampled from the images (the views that face each vertex
 // best and see it unoccluded; Open3D ray casting checks occlusion).
 //
-// SESSION/dense/cleaned.ply (else fused.ply) -> SESSION/mesh/mesh.ply.
+// SESSION/dense/filled.ply, cleaned.ply or fused.ply (else the hull) -> SESSION/mesh/mesh.ply.
 #pragma once
 
 #include <functional>
@@ -104,12 +104,16 @@ Status ColorMeshFromViews(open3d::geometry::TriangleMesh* mesh, const std::vecto
 struct MeshSessionReport {
   std::string input_path;
   std::string output_path;
+  // No dense cloud: the mesh is SESSION/hull/hull.ply as it is (no Poisson).
+  bool from_hull = false;
   MeshReport mesh;
 };
 
-// Reads SESSION/dense/cleaned.ply (else fused.ply), the model and volume when
-// present, writes SESSION/mesh/mesh.ply (atomically; an existing mesh is kept
-// on any failure).
+// Reads SESSION/dense/filled.ply (the cloud with the hull's plausible points),
+// else cleaned.ply, else fused.ply, the model and volume when present, and
+// writes SESSION/mesh/mesh.ply (atomically; an existing mesh is kept on any
+// failure). Without any dense cloud, the hull's mesh (SESSION/hull/hull.ply)
+// becomes the mesh.
 StatusOr<MeshSessionReport> MeshSession(const std::string& session_dir, const MeshOptions& options,
                                         const std::function<void(const std::string&)>& progress = {});
 

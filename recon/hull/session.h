@@ -8,8 +8,12 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "capture/status.h"
+#include "recon/hull/mask_consistency.h"
+#include "recon/hull/photo_hull.h"
+#include "recon/hull/plausible_points.h"
 #include "recon/hull/visual_hull.h"
 
 namespace viewsphere {
@@ -23,7 +27,31 @@ struct HullSessionOptions {
   // Vertex colours from the shots (recon/cloud/surface_mesh.h's
   // ColorMeshFromViews: the best-facing views that see the vertex unoccluded).
   bool color_from_images = true;
+  // Carve the photo hull (voxel colouring, recon/hull/photo_hull.h) from the
+  // visual hull and write its mesh as SESSION/hull/hull.ply, the visual
+  // hull's as SESSION/hull/visual_hull.ply.
+  bool photo = false;
+  PhotoHullOptions photo_hull;
+  // Fill the holes of the dense cloud (SESSION/dense/cleaned.ply, else
+  // fused.ply) with plausible points in the hull's shell (the photo hull's
+  // with `photo`) -> SESSION/dense/filled.ply. Occlusion by the dense depth
+  // maps (SESSION/dense/stereo/depth_maps) where they have depth.
+  bool fill = false;
+  PlausiblePointsOptions plausible;
+  // Compare every mask with the hull of the other views before carving
+  // (recon/hull/mask_consistency.h); a contradicted mask is named in the
+  // progress and hull.json, and left out of the carve unless
+  // `drop_inconsistent_masks` is false.
+  bool check_masks = true;
+  bool drop_inconsistent_masks = true;
+  MaskConsistencyOptions mask_check;
   Status Check() const;
+};
+
+// A mask the other views contradicted, and whether it was left out.
+struct InconsistentMask {
+  MaskConsistency check;
+  bool left_out = true;
 };
 
 struct HullSessionReport {
@@ -39,11 +67,24 @@ struct HullSessionReport {
   double mesh_seconds = 0.0;
   size_t colored_from_images = 0;  // vertices some shot sees (the rest stay grey)
   double color_seconds = 0.0;
+  // With `photo`: what the colours carved, and where the visual hull went.
+  bool photo = false;
+  PhotoHullStats photo_stats;
+  std::string visual_hull_path;  // SESSION/hull/visual_hull.ply
+  // With `fill`.
+  bool fill = false;
+  std::string dense_path;   // the cloud filled (cleaned.ply or fused.ply)
+  std::string filled_path;  // SESSION/dense/filled.ply
+  PlausiblePointsStats fill_stats;
+  std::vector<InconsistentMask> inconsistent_masks;
 };
 
 // kNotFound naming the first missing mask (every registered shot needs one)
 // or a missing object volume, kCorrupt naming an unreadable mask,
-// kInvalidArgument naming a mask of the wrong size; nothing is written then.
+// kInvalidArgument naming a mask of the wrong size; with `photo` or `fill`
+// the same for the shots' images; with `fill`, kNotFound naming
+// SESSION/dense/fused.ply when there is no dense cloud (run `viewsphere
+// dense` first). Nothing is written then.
 StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const HullSessionOptions& options,
                                         const std::function<void(const std::string&)>& progress = {});
 

@@ -1,13 +1,17 @@
 // `viewsphere hull` end to end on a rendered session with the renderer's
 // object masks, against the synthetic world's true object box, and its bad
 // inputs (clear messages, non-zero exit codes, nothing written).
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud/ply.h"
@@ -33,12 +37,19 @@ class HullSessionTest : public ::testing::Test {
     ASSERT_TRUE(made.ok()) << made.status().ToString();
     truth_ = new SyntheticSessionTruth(made->truth);
     bounds_ = new Eigen::AlignedBox3d(made->world->ObjectBounds());
+    // The object's true surface in model coordinates, for a dense cloud.
+    surface_ = new std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>();
+    for (const SurfaceSample& sample : made->world->SampleSurface(20000, 7, /*object_only=*/true)) {
+      const Eigen::Vector3d x = truth_->model_from_world.Apply(sample.position);
+      surface_->emplace_back(x, (truth_->model_from_world.Apply(sample.position + sample.normal) - x).normalized());
+    }
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
     delete root_;
     delete truth_;
     delete bounds_;
+    delete surface_;
   }
   // A copy of the session to damage.
   static std::string Copy(const std::string& name) {
@@ -50,10 +61,12 @@ class HullSessionTest : public ::testing::Test {
   static std::string* root_;
   static SyntheticSessionTruth* truth_;
   static Eigen::AlignedBox3d* bounds_;
+  static std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>* surface_;  // model point, outward normal
 };
 std::string* HullSessionTest::root_ = nullptr;
 SyntheticSessionTruth* HullSessionTest::truth_ = nullptr;
 Eigen::AlignedBox3d* HullSessionTest::bounds_ = nullptr;
+std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>* HullSessionTest::surface_ = nullptr;
 
 TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   const std::string dir = Copy("good");
@@ -68,6 +81,7 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   EXPECT_TRUE(mesh->IsWatertight());
   const nlohmann::json report = nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"));
   EXPECT_EQ(report["views"], 18);
+  EXPECT_TRUE(report["inconsistent_masks"].empty()) << "the renderer's masks agree: " << report["inconsistent_masks"].dump();
   EXPECT_EQ(report["max_depth"], 6);
   EXPECT_EQ(report["leaves_per_depth"].size(), 7u);
   EXPECT_EQ(report["mesh"]["triangles"], mesh->triangles_.size());
@@ -110,6 +124,115 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
               measured["dimensions_mm"]["depth"].get<double>(), truth_->object_dimensions_mm.x(),
               truth_->object_dimensions_mm.y());
   EXPECT_NEAR(height_mm / truth_->object_dimensions_mm.z(), 1.0, 0.05);
+}
+
+// A wrong mask (a background stroke across the object: half the object
+// painted background in one shot) is named and left out, so the hull still
+// holds the object; asked to keep it, the hull loses what that mask cut.
+TEST_F(HullSessionTest, AMaskTheOtherViewsContradictIsNamedNotCarved) {
+  const std::string dir = Copy("wrong_mask");
+  std::vector<fs::path> masks;
+  for (const auto& entry : fs::directory_iterator(dir + "/masks")) masks.push_back(entry.path());
+  std::sort(masks.begin(), masks.end());
+  ASSERT_GE(masks.size(), 18u);
+  const fs::path wrong = masks[4];
+  cv::Mat mask = cv::imread(wrong.string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(mask.empty());
+  cv::Rect object = cv::boundingRect(mask);
+  mask(cv::Rect(object.x, object.y, object.width / 2, object.height)).setTo(0);
+  ASSERT_TRUE(cv::imwrite(wrong.string(), mask));
+  const std::string shot = wrong.stem().string();  // "0005.jpg" of "0005.jpg.png"
+
+  const RunResult r = viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6"}, WithTimeout(300));
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_NE(r.out.find("inconsistent mask: " + shot), std::string::npos) << Describe(r);
+  EXPECT_NE(r.err.find("the mask of " + shot + " disagrees with the other views"), std::string::npos) << Describe(r);
+  const nlohmann::json report = nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"));
+  ASSERT_EQ(report["inconsistent_masks"].size(), 1u) << report.dump(1);
+  EXPECT_EQ(report["inconsistent_masks"][0]["shot"], shot);
+  EXPECT_EQ(report["inconsistent_masks"][0]["left_out"], true);
+  EXPECT_EQ(report["views"], 17);
+  auto hull_box_m = [&](const std::string& path) {
+    StatusOr<open3d::geometry::TriangleMesh> mesh = ReadMeshPly(path);
+    Eigen::AlignedBox3d box;
+    if (mesh.ok())
+      for (const Eigen::Vector3d& v : mesh->vertices_) box.extend(truth_->model_from_world.ApplyInverse(v));
+    return box;
+  };
+  const double cell_m = report["cell_size"].get<double>() / truth_->model_from_world.scale;
+  const Eigen::AlignedBox3d left_out = hull_box_m(dir + "/hull/hull.ply");
+  ASSERT_FALSE(left_out.isEmpty());
+  for (int axis = 0; axis < 2; ++axis) {
+    EXPECT_LE(left_out.min()[axis], bounds_->min()[axis] + cell_m) << "axis " << axis;
+    EXPECT_GE(left_out.max()[axis], bounds_->max()[axis] - cell_m) << "axis " << axis;
+  }
+  const RunResult kept =
+      viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6", "--keep-inconsistent-masks"}, WithTimeout(300));
+  ASSERT_EQ(kept.exit_code, 0) << Describe(kept);
+  EXPECT_NE(kept.out.find("inconsistent mask: " + shot + " calls"), std::string::npos) << Describe(kept);
+  const nlohmann::json kept_report = nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"));
+  EXPECT_EQ(kept_report["views"], 18);
+  EXPECT_LT(kept_report["volume"].get<double>(), 0.85 * report["volume"].get<double>())
+      << "the wrong mask, kept, should have cut the hull";
+}
+
+TEST_F(HullSessionTest, PhotoAndFillWriteTheirFilesAndRecordThem) {
+  const std::string dir = Copy("photo_fill");
+  // --fill needs a dense cloud: refused up front, naming it, nothing written.
+  RunResult r = viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6", "--fill"}, WithTimeout(120));
+  EXPECT_EQ(r.exit_code, 3) << Describe(r);
+  EXPECT_NE(r.err.find(dir + "/dense/fused.ply is missing"), std::string::npos) << Describe(r);
+  EXPECT_NE(r.err.find("run `viewsphere dense " + dir + "` first"), std::string::npos) << Describe(r);
+  EXPECT_FALSE(fs::exists(dir + "/hull"));
+
+  // A dense cloud of the true surface with a hole: no point within 20 % of
+  // the object's size of its highest point.
+  open3d::geometry::PointCloud fused;
+  Eigen::Vector3d top = surface_->front().first;
+  const Eigen::Vector3d up = truth_->model_from_world.Apply(Eigen::Vector3d::UnitZ()) -
+                             truth_->model_from_world.Apply(Eigen::Vector3d::Zero());
+  for (const auto& [x, n] : *surface_)
+    if (x.dot(up) > top.dot(up)) top = x;
+  const double size_model = bounds_->sizes().maxCoeff() * truth_->model_from_world.scale;
+  const double hole_radius = 0.2 * size_model;
+  for (const auto& [x, n] : *surface_) {
+    if ((x - top).norm() < hole_radius) continue;
+    fused.points_.push_back(x);
+    fused.normals_.push_back(n);
+    fused.colors_.push_back(Eigen::Vector3d::Constant(0.5));
+  }
+  fs::create_directories(dir + "/dense");
+  ASSERT_TRUE(WriteCloudPly(dir + "/dense/fused.ply", fused).ok());
+
+  r = viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6", "--photo", "--fill"}, WithTimeout(300));
+  ASSERT_EQ(r.exit_code, 0) << Describe(r);
+  EXPECT_NE(r.out.find("photo hull: "), std::string::npos) << Describe(r);
+  EXPECT_NE(r.out.find("fill: "), std::string::npos) << Describe(r);
+  const nlohmann::json report = nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"));
+  std::printf("photo: %s\nfill: %s\n", report["photo"].dump().c_str(), report["fill"].dump().c_str());
+  ASSERT_TRUE(report["photo"].is_object());
+  EXPECT_GE(report["photo"]["sweeps"].get<int>(), 1);
+  EXPECT_EQ(report["photo"]["carved_per_sweep"].size(), report["photo"]["sweeps"].get<size_t>());
+  EXPECT_LE(report["photo"]["volume"].get<double>(), report["photo"]["volume_visual_hull"].get<double>());
+  EXPECT_DOUBLE_EQ(report["volume"].get<double>(), report["photo"]["volume"].get<double>());
+  StatusOr<open3d::geometry::TriangleMesh> photo_mesh = ReadMeshPly(dir + "/hull/hull.ply");
+  StatusOr<open3d::geometry::TriangleMesh> visual_mesh = ReadMeshPly(dir + "/hull/visual_hull.ply");
+  ASSERT_TRUE(photo_mesh.ok() && visual_mesh.ok());
+  EXPECT_GT(photo_mesh->triangles_.size(), 500u);
+  EXPECT_EQ(report["visual_hull"]["triangles"], visual_mesh->triangles_.size());
+
+  ASSERT_TRUE(report["fill"].is_object());
+  EXPECT_EQ(report["fill"]["dense_cloud"], dir + "/dense/fused.ply");
+  EXPECT_EQ(report["fill"]["dense_points"], fused.points_.size());
+  StatusOr<open3d::geometry::PointCloud> filled = ReadCloudPly(dir + "/dense/filled.ply");
+  ASSERT_TRUE(filled.ok()) << filled.status().ToString();
+  EXPECT_EQ(report["fill"]["merged_points"], filled->points_.size());
+  EXPECT_TRUE(filled->HasNormals() && filled->HasColors());
+  // Points were added, in the hole.
+  EXPECT_GT(report["fill"]["points_added"].get<int>(), 0);
+  int in_hole = 0;
+  for (const Eigen::Vector3d& x : filled->points_) in_hole += (x - top).norm() < 0.8 * hole_radius;
+  EXPECT_GT(in_hole, 0);
 }
 
 TEST_F(HullSessionTest, MissingOrWrongMasksAreRefusedNamingTheFile) {

@@ -12,17 +12,14 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "recon/sfm/camera.h"
+#include "recon/hull/hull_camera.h"
 
 namespace viewsphere {
 namespace {
 
-// A view ready for projection: the camera model, the mask's integral image.
+// A view ready for projection: its camera, the mask's integral image.
 struct PreparedView {
-  SfmCameraModel model = SfmCameraModel::kPinhole;
-  std::vector<double> params;
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  HullCamera camera;
   int width = 0, height = 0;
   double mean_focal = 1.0;
   cv::Mat integral;  // CV_32S, (height + 1) x (width + 1): object pixels above-left (carving only)
@@ -31,17 +28,10 @@ struct PreparedView {
 // What one view says of a cell.
 enum class ViewVerdict { kOutside, kInside, kMixed, kNotSeen };
 
-constexpr double kMinDepth = 1e-9;
 constexpr double kMinTsdf = 0.02;
 
-// Pixel (COLMAP convention: column floor(u), row floor(v)) of a model point,
-// and its depth; false behind the camera.
 bool Project(const PreparedView& view, const Eigen::Vector3d& x_model, Eigen::Vector2d* pixel, double* depth) {
-  const Eigen::Vector3d x = view.rotation * x_model + view.translation;
-  if (x.z() <= kMinDepth) return false;
-  *pixel = SfmProject(view.model, view.params, Eigen::Vector2d(x.x() / x.z(), x.y() / x.z()));
-  *depth = x.z();
-  return true;
+  return view.camera.Project(x_model, pixel, depth);
 }
 
 ViewVerdict Judge(const PreparedView& view, const std::array<Eigen::Vector3d, 8>& corners) {
@@ -80,7 +70,8 @@ StatusOr<std::vector<PreparedView>> Prepare(const std::vector<HullView>& views, 
   std::vector<PreparedView> out;
   out.reserve(views.size());
   for (const HullView& view : views) {
-    VS_RETURN_IF_ERROR(CheckSfmCamera(view.camera));
+    StatusOr<HullCamera> hull_camera = HullCamera::Make(view.camera, view.cam_from_world);
+    if (!hull_camera.ok()) return hull_camera.status();
     const CameraIntrinsics& camera = view.camera;
     if (view.mask.empty() || view.mask.type() != CV_8UC1)
       return Status(StatusCode::kInvalidArgument, "the mask of " + view.name + " is not a one-channel 8-bit image");
@@ -90,13 +81,10 @@ StatusOr<std::vector<PreparedView>> Prepare(const std::vector<HullView>& views, 
                                                       std::to_string(camera.width) + "x" +
                                                       std::to_string(camera.height));
     PreparedView p;
-    p.model = *SfmCameraModelFromName(camera.model);
-    p.params = camera.params;
-    p.rotation = view.cam_from_world.rotation.toRotationMatrix();
-    p.translation = view.cam_from_world.translation;
+    p.camera = *hull_camera;
     p.width = camera.width;
     p.height = camera.height;
-    p.mean_focal = SfmMeanFocal(camera);
+    p.mean_focal = p.camera.mean_focal();
     if (with_integral) {
       cv::Mat binary;
       cv::threshold(view.mask, binary, 127, 1, cv::THRESH_BINARY);
@@ -239,10 +227,51 @@ double VisualHull::Volume() const {
 
 std::vector<Eigen::Vector3i> VisualHull::GrayCells() const {
   std::vector<Eigen::Vector3i> out;
+  for (const Leaf& leaf : Leaves())
+    if (leaf.label == HullLabel::kGray && leaf.size == 1) out.push_back(leaf.origin);
+  return out;
+}
+
+Eigen::Vector3d VisualHull::GridToModel(const Eigen::Vector3d& grid) const {
+  const Eigen::Vector3d b = Eigen::Vector3d::Constant(-root_half_size_) + grid * cell_size();
+  return box_.center + box_.model_from_box * b;
+}
+
+HullLabel VisualHull::CellLabel(const Eigen::Vector3i& cell) const {
+  const int n = 1 << max_depth_;
+  if ((cell.array() < 0).any() || (cell.array() >= n).any()) return HullLabel::kWhite;
+  int32_t node = 0;
+  for (int level = max_depth_ - 1; nodes_[node].first_child >= 0; --level) {
+    const int k = ((cell.x() >> level) & 1) | (((cell.y() >> level) & 1) << 1) | (((cell.z() >> level) & 1) << 2);
+    node = nodes_[node].first_child + k;
+  }
+  return nodes_[node].label;
+}
+
+VisualHull::Leaf VisualHull::LeafAt(const Eigen::Vector3i& cell) const {
+  int32_t node = 0;
+  int level = max_depth_;
+  Eigen::Vector3i origin = Eigen::Vector3i::Zero();
+  while (nodes_[node].first_child >= 0) {
+    --level;
+    const Eigen::Vector3i bit((cell.x() >> level) & 1, (cell.y() >> level) & 1, (cell.z() >> level) & 1);
+    origin += bit * (1 << level);
+    node = nodes_[node].first_child + (bit.x() | (bit.y() << 1) | (bit.z() << 2));
+  }
+  return {origin, 1 << level, nodes_[node].label};
+}
+
+Eigen::Vector3d VisualHull::ModelToGrid(const Eigen::Vector3d& x_model) const {
+  const Eigen::Vector3d b = box_.model_from_box.transpose() * (x_model - box_.center);
+  return (b + Eigen::Vector3d::Constant(root_half_size_)) / cell_size();
+}
+
+std::vector<VisualHull::Leaf> VisualHull::Leaves() const {
+  std::vector<Leaf> out;
   struct Pending {
     int32_t node;
-    Eigen::Vector3i origin;  // finest-grid index of the cell's lower corner
-    int size;                // cells per axis at the finest level
+    Eigen::Vector3i origin;
+    int size;
   };
   std::vector<Pending> stack = {{0, Eigen::Vector3i::Zero(), 1 << max_depth_}};
   while (!stack.empty()) {
@@ -250,7 +279,7 @@ std::vector<Eigen::Vector3i> VisualHull::GrayCells() const {
     stack.pop_back();
     const Node& node = nodes_[cell.node];
     if (node.first_child < 0) {
-      if (node.label == HullLabel::kGray && cell.size == 1) out.push_back(cell.origin);
+      out.push_back({cell.origin, cell.size, node.label});
       continue;
     }
     const int half = cell.size / 2;
@@ -261,18 +290,90 @@ std::vector<Eigen::Vector3i> VisualHull::GrayCells() const {
   return out;
 }
 
-Eigen::Vector3d VisualHull::GridToModel(const Eigen::Vector3d& grid) const {
-  const Eigen::Vector3d b = Eigen::Vector3d::Constant(-root_half_size_) + grid * cell_size();
-  return box_.center + box_.model_from_box * b;
+void HullGrid::Carve(const Eigen::Vector3i& cell) {
+  VS_CHECK(Occupied(cell));
+  carved_.insert(Key(cell));
+}
+
+std::vector<Eigen::Vector3i> HullGrid::CarvedCells() const {
+  std::vector<Eigen::Vector3i> out;
+  out.reserve(carved_.size());
+  const int64_t n = size();
+  for (int64_t key : carved_)
+    out.emplace_back(static_cast<int>(key / (n * n)), static_cast<int>((key / n) % n), static_cast<int>(key % n));
+  std::sort(out.begin(), out.end(), [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  });
+  return out;
+}
+
+std::vector<Eigen::Vector3i> HullGrid::SurfaceCells() const {
+  static const Eigen::Vector3i kFaces[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  std::unordered_set<int64_t> seen;
+  std::vector<Eigen::Vector3i> out;
+  auto consider = [&](const Eigen::Vector3i& cell) {
+    if (!Occupied(cell) || seen.count(Key(cell))) return;
+    for (const Eigen::Vector3i& face : kFaces)
+      if (!Occupied(cell + face)) {
+        seen.insert(Key(cell));
+        out.push_back(cell);
+        return;
+      }
+  };
+  // Only a leaf's boundary cells can touch another leaf (or the grid's
+  // border); inside a leaf every face is on a cell of the same label.
+  for (const VisualHull::Leaf& leaf : hull_->Leaves()) {
+    if (leaf.label == HullLabel::kWhite) continue;
+    const int s = leaf.size;
+    for (int x = 0; x < s; ++x)
+      for (int y = 0; y < s; ++y)
+        for (int z = 0; z < s; ++z) {
+          const bool boundary = x == 0 || y == 0 || z == 0 || x == s - 1 || y == s - 1 || z == s - 1;
+          if (!boundary) {
+            z = s - 2;  // skip to the far face of this column
+            continue;
+          }
+          consider(leaf.origin + Eigen::Vector3i(x, y, z));
+        }
+  }
+  // Cells uncovered by carving.
+  for (int64_t key : carved_) {
+    const int64_t n = size();
+    const Eigen::Vector3i cell(static_cast<int>(key / (n * n)), static_cast<int>((key / n) % n),
+                               static_cast<int>(key % n));
+    for (const Eigen::Vector3i& face : kFaces) consider(cell + face);
+  }
+  std::sort(out.begin(), out.end(), [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  });
+  return out;
+}
+
+double HullGrid::Volume() const {
+  double volume = hull_->Volume();
+  const double cell = hull_->cell_size();
+  const int64_t n = size();
+  for (int64_t key : carved_) {
+    const Eigen::Vector3i g(static_cast<int>(key / (n * n)), static_cast<int>((key / n) % n), static_cast<int>(key % n));
+    volume -= cell * cell * cell * (Label(g) == HullLabel::kGray ? 0.5 : 1.0);
+  }
+  return volume;
 }
 
 StatusOr<HullMesh> MeshVisualHull(const VisualHull& hull, const std::vector<HullView>& views,
                                   const HullMeshOptions& options) {
+  return MeshHullGrid(HullGrid(hull), views, options);
+}
+
+StatusOr<HullMesh> MeshHullGrid(const HullGrid& grid, const std::vector<HullView>& views,
+                                const HullMeshOptions& options) {
   VS_RETURN_IF_ERROR(options.Check());
   StatusOr<std::vector<PreparedView>> prepared = Prepare(views, /*with_integral=*/false);
   if (!prepared.ok()) return prepared.status();
   const auto start = std::chrono::steady_clock::now();
+  const VisualHull& hull = grid.hull();
   const std::vector<Eigen::Vector3i> gray = hull.GrayCells();
+  const std::vector<Eigen::Vector3i> carved = grid.CarvedCells();
   if (gray.empty())
     return Status(StatusCode::kFailedPrecondition,
                   "the visual hull has no surface cell: the masks carved everything away or nothing at all");
@@ -315,6 +416,9 @@ StatusOr<HullMesh> MeshVisualHull(const VisualHull& hull, const std::vector<Hull
         }
   };
   for (const Eigen::Vector3i& g : gray) add_around(g);
+  // Around every carved cell: the surface runs between it and its occupied
+  // neighbours.
+  for (const Eigen::Vector3i& g : carved) add_around(g);
   // The cells of the root cube's faces that are not outside: the surface
   // crosses from them into the outside pad (the cap) too.
   for (int axis = 0; axis < 3; ++axis)
@@ -367,9 +471,26 @@ StatusOr<HullMesh> MeshVisualHull(const VisualHull& hull, const std::vector<Hull
       // interpolated distance can disagree within a pixel of an outline).
       // Kept a little away from 0 too: a value of 0 puts the surface on the
       // voxel centre, where the triangles of up to six cubes meet in slivers.
-      const HullLabel label = hull.LabelAt(x);
-      if (label == HullLabel::kWhite) value = std::max(value, kMinTsdf);
-      if (label == HullLabel::kBlack) value = std::min(value, -kMinTsdf);
+      const HullLabel label = hull.CellLabel(voxels[i]);
+      // Carved by another test than the silhouettes: outside by half a cell
+      // at least, and the occupied cells on its faces inside by half a cell
+      // at most (the silhouettes may put them further out), so the surface
+      // runs on the faces between them.
+      const double half_cell = 0.5 * cell / truncation;
+      const bool is_carved = grid.Carved(voxels[i]);
+      if (is_carved) {
+        value = std::max(value, half_cell);
+      } else if (label != HullLabel::kWhite && !carved.empty()) {
+        static const Eigen::Vector3i kFaces[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0},
+                                                  {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+        for (const Eigen::Vector3i& face : kFaces)
+          if (grid.Carved(voxels[i] + face)) {
+            value = std::max(value, -half_cell);
+            break;
+          }
+      }
+      if (label == HullLabel::kWhite || is_carved) value = std::max(value, kMinTsdf);
+      if (label == HullLabel::kBlack && !is_carved) value = std::min(value, -kMinTsdf);
       if (std::abs(value) < kMinTsdf) value = value < 0 ? -kMinTsdf : kMinTsdf;
       tsdf[i] = static_cast<float>(value);
     }

@@ -24,8 +24,10 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 #include <Eigen/Core>
@@ -48,6 +50,10 @@ struct HullView {
   CameraIntrinsics camera;
   Rigid3d cam_from_world;  // model coordinates
   cv::Mat mask;            // CV_8UC1, camera.width x camera.height; > 127 = object
+  // CV_8UC3 BGR, the shot itself, camera.width x camera.height: the colours the
+  // photo hull and the plausible points compare. The visual hull ignores it
+  // (it may be empty there).
+  cv::Mat image;
 };
 
 // The region carved: a box in model coordinates, `model_from_box` its axes
@@ -94,6 +100,20 @@ class VisualHull {
   double Volume() const;
   // Finest-grid indices (0 .. 2^max_depth - 1 per axis) of the gray leaves.
   std::vector<Eigen::Vector3i> GrayCells() const;
+  // The label of the finest cell `cell` (kWhite outside the grid).
+  HullLabel CellLabel(const Eigen::Vector3i& cell) const;
+  // Every leaf: its lower corner on the finest grid, its side in finest
+  // cells, its label.
+  struct Leaf {
+    Eigen::Vector3i origin;
+    int size = 1;
+    HullLabel label = HullLabel::kWhite;
+  };
+  std::vector<Leaf> Leaves() const;
+  // The leaf holding the finest cell `cell` (inside the grid).
+  Leaf LeafAt(const Eigen::Vector3i& cell) const;
+  // Finest-grid position of a model point (the inverse of GridToModel).
+  Eigen::Vector3d ModelToGrid(const Eigen::Vector3d& x_model) const;
   // Model point of a finest-grid position (i + 0.5 = a cell centre).
   Eigen::Vector3d GridToModel(const Eigen::Vector3d& grid) const;
   const VisualHullStats& stats() const { return stats_; }
@@ -118,6 +138,50 @@ class VisualHull {
 StatusOr<VisualHull> CarveVisualHull(const std::vector<HullView>& views, const HullBox& box,
                                      const VisualHullOptions& options);
 
+// Occupancy on a visual hull's finest grid (2^max_depth cells per axis): the
+// hull's own labels minus the cells carved away since by another test than
+// the silhouettes (the photo hull's colours). Sparse: the octree plus the set
+// of carved cells, so a deep grid costs what its surface costs. The hull must
+// outlive the grid.
+class HullGrid {
+ public:
+  explicit HullGrid(const VisualHull& hull) : hull_(&hull) {}
+  const VisualHull& hull() const { return *hull_; }
+  int size() const { return 1 << hull_->max_depth(); }
+  bool InGrid(const Eigen::Vector3i& cell) const {
+    return (cell.array() >= 0).all() && (cell.array() < size()).all();
+  }
+  // The visual hull's label of the cell (kWhite outside the grid).
+  HullLabel Label(const Eigen::Vector3i& cell) const { return hull_->CellLabel(cell); }
+  bool Carved(const Eigen::Vector3i& cell) const { return InGrid(cell) && carved_.count(Key(cell)) > 0; }
+  // Part of the solid: not white and not carved.
+  bool Occupied(const Eigen::Vector3i& cell) const {
+    return Label(cell) != HullLabel::kWhite && !Carved(cell);
+  }
+  // Removes an occupied cell from the solid (VS_CHECK: it is occupied).
+  void Carve(const Eigen::Vector3i& cell);
+  size_t carved_count() const { return carved_.size(); }
+  std::vector<Eigen::Vector3i> CarvedCells() const;
+  // The occupied cells with a face on a cell that is not (carved, white, or
+  // beyond the grid).
+  std::vector<Eigen::Vector3i> SurfaceCells() const;
+  // The visual hull's volume less the carved cells (black ones count 1, gray
+  // ones half, as in VisualHull::Volume).
+  double Volume() const;
+  // Model point of a finest-grid position (i + 0.5 = a cell centre).
+  Eigen::Vector3d CellCenter(const Eigen::Vector3i& cell) const {
+    return hull_->GridToModel(cell.cast<double>() + Eigen::Vector3d::Constant(0.5));
+  }
+  int64_t Key(const Eigen::Vector3i& cell) const {
+    const int64_t n = size();
+    return (static_cast<int64_t>(cell.x()) * n + cell.y()) * n + cell.z();
+  }
+
+ private:
+  const VisualHull* hull_;
+  std::unordered_set<int64_t> carved_;
+};
+
 struct HullMeshOptions {
   // Truncation of the signed distance, in finest cells (marching cubes reads
   // only the sign and the ratio of two neighbours, so it must not clip them).
@@ -136,5 +200,15 @@ struct HullMesh {
 // (nothing carved, or everything).
 StatusOr<HullMesh> MeshVisualHull(const VisualHull& hull, const std::vector<HullView>& views,
                                   const HullMeshOptions& options);
+
+// The surface of an occupancy grid: MeshVisualHull of the grid's hull where
+// nothing else was carved; a carved cell is outside (its field at least half
+// a cell), an occupied cell on a carved one's face inside (at most half a
+// cell less, so the surface runs on the faces between them), each no
+// further in than the silhouettes say. MeshVisualHull(hull, ...) is
+// MeshHullGrid(HullGrid(hull), ...). kFailedPrecondition when the grid has
+// no surface.
+StatusOr<HullMesh> MeshHullGrid(const HullGrid& grid, const std::vector<HullView>& views,
+                                const HullMeshOptions& options);
 
 }  // namespace viewsphere

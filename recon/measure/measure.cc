@@ -16,6 +16,7 @@
 
 #include "capture/durable_file.h"
 #include "capture/stats.h"
+#include "recon/sfm/known_poses.h"
 
 namespace viewsphere {
 namespace fs = std::filesystem;
@@ -67,6 +68,7 @@ Status MeasureOptions::Check() const {
   VS_RETURN_IF_ERROR(exif.Check());
   if (marker) VS_RETURN_IF_ERROR(marker->Check());
   if (reference) VS_RETURN_IF_ERROR(reference->Check());
+  if (!(poses_relative_sigma >= 0.0)) return Status(StatusCode::kInvalidArgument, "measure: poses_relative_sigma >= 0");
   if (!(low_quantile >= 0.0 && low_quantile < high_quantile && high_quantile <= 1.0))
     return Status(StatusCode::kInvalidArgument, "measure: need 0 <= low_quantile < high_quantile <= 1");
   if (box_margin < 0.0 || support_clearance < 0.0 || max_points < 100 || min_points < 3)
@@ -205,7 +207,19 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
   MeasureResult result;
   result.session_dir = session_dir;
 
-  // Scale sources.
+  // Scale sources. Known poses with a unit come first: they are the scale.
+  StatusOr<std::optional<SessionPosesInfo>> poses = ReadSessionPosesInfo(session_dir);
+  if (!poses.ok()) return poses.status();
+  std::optional<ScaleEstimate> from_poses;
+  if (*poses && (*poses)->MetresPerUnit()) {
+    from_poses = ScaleEstimate{"poses", *(*poses)->MetresPerUnit(), options.poses_relative_sigma, (*poses)->num_images,
+                               "known camera poses in " + (*poses)->dir + " (1 unit = 1 " + (*poses)->unit + ")"};
+    result.estimates.push_back(*from_poses);
+    progress("scale: known camera poses, 1 unit = 1 " + (*poses)->unit);
+  } else if (*poses) {
+    result.notes.push_back("poses: the cameras are known (" + (*poses)->dir +
+                           ") but not their unit; replay with --poses-unit m|mm for a metric scale from them");
+  }
   if (options.use_exif) {
     progress("scale: EXIF SubjectDistance (seed 002 eq. 1)");
     StatusOr<ScaleEstimate> exif = EstimateScaleFromExif(*session, options.exif, &result.exif_shots);
@@ -232,7 +246,7 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
     result.estimates.push_back(*r);
   }
   if (!result.estimates.empty()) {
-    result.scale = *CombineScaleEstimates(result.estimates);
+    result.scale = from_poses ? *from_poses : *CombineScaleEstimates(result.estimates);
     // Sources that disagree beyond their uncertainties deserve a look.
     for (const ScaleEstimate& e : result.estimates) {
       const double sigma = std::hypot(e.relative_sigma, result.scale->relative_sigma);
@@ -286,6 +300,7 @@ StatusOr<MeasureResult> MeasureSession(const std::string& session_dir, const Mea
   std::error_code ec;
   for (const auto& [rel, is_mesh] : std::vector<std::pair<std::string, bool>>{{"dense/cleaned.ply", false},
                                                                               {"hull/hull.ply", true},
+                                                                              {"dense/filled.ply", false},
                                                                               {"dense/fused.ply", false},
                                                                               {"mesh/mesh.ply", true}}) {
     if (!fs::is_regular_file(dir / rel, ec)) continue;

@@ -39,6 +39,11 @@ struct MeasureOptions {
   std::optional<MarkerScaleOptions> marker;
   // A distance the user knows between two model points or camera centres.
   std::optional<ReferenceLength> reference;
+  // Known camera poses with a unit (replay --poses --poses-unit, SESSION/poses/):
+  // the model is in that unit by construction, so they are the scale and the
+  // other sources only checks of it; this is their relative uncertainty (a
+  // calibrated rig or turntable: its calibration's, assumed 0.1 %).
+  double poses_relative_sigma = 0.001;
   // Fail (kFailedPrecondition) when no scale source gives a scale.
   bool require_scale = false;
 

@@ -9,6 +9,7 @@ add_library(viewsphere_recon_sfm STATIC
   colmap_runner.cc
   colmap_database.cc
   colmap_model.cc
+  known_poses.cc
   object_volume.cc
   session_model.cc
   incremental_sfm.cc
@@ -76,3 +77,11 @@ viewsphere_add_test(live_localizer_test
   SOURCES live_localizer_test.cc
   LIBS viewsphere_recon_sfm viewsphere_fixtures
   TIMEOUT 120)
+# Known camera poses: the COLMAP model reader's checks (each naming the file),
+# a synthetic ring placed at its true poses (bit-identical through every
+# adjustment, points on the true surface), the Middlebury dino ring with its
+# ground-truth cameras.
+viewsphere_add_test(sfm_known_poses_test
+  SOURCES known_poses_test.cc
+  LIBS viewsphere_recon_sfm viewsphere_fixtures
+  TIMEOUT 240)

@@ -189,7 +189,7 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
     return it->second;
   };
   auto pose_variable = [&](image_id_t image_id) {
-    return config.variable_images.count(image_id) > 0 &&
+    return config.variable_images.count(image_id) > 0 && config.constant_poses.count(image_id) == 0 &&
            !(config.has_fixed_pose_image && config.fixed_pose_image == image_id);
   };
   auto add_point = [&](point3D_id_t point_id, ModelPoint3D& point) {
@@ -204,7 +204,7 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
       const Eigen::Vector2d& observed = image.points2D[element.point2D_idx].xy;
       // Blocks that stay fixed are folded into the residual: Ceres then
       // differentiates only what varies.
-      if (options.refine_intrinsics) {
+      if (options.refine_intrinsics && config.constant_cameras.count(image.camera_id) == 0) {
         PoseBlock& pose = pose_of(element.image_id);
         problem.AddResidualBlock(MakeCost(camera_model, observed), loss, pose.q, pose.t, point.xyz.data(),
                                  cameras[image.camera_id].data());
@@ -254,7 +254,7 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
   }
   for (auto& [camera_id, params] : cameras) {
     if (!problem.HasParameterBlock(params.data())) continue;
-    if (!options.refine_intrinsics) {
+    if (!options.refine_intrinsics || config.constant_cameras.count(camera_id) > 0) {
       problem.SetParameterBlockConstant(params.data());
     } else {
       const SfmCameraModel camera_model = *SfmCameraModelFromName(model->cameras.at(camera_id).intrinsics.model);
@@ -272,6 +272,10 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
   solver_options.parameter_tolerance = 1e-8;
   solver_options.num_threads = options.num_threads;
   solver_options.linear_solver_type = summary.num_variable_images <= 40 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
+  // Only points vary (every pose known): Ceres replaces a Schur solver without
+  // cameras by its sparse alternative (independent 3x3 blocks); the dense one
+  // would factor a matrix of all points.
+  if (summary.num_variable_images == 0) solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
   solver_options.minimizer_progress_to_stdout = false;
   solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary ceres_summary;
@@ -287,12 +291,15 @@ StatusOr<BundleAdjustmentSummary> AdjustBundle(SparseModel* model, const BundleA
                   "bundle adjustment failed (" + ceres_summary.message + "); the model keeps its previous values");
   }
   for (const auto& [image_id, pose] : poses) {
+    // Poses held constant keep their exact values (a quaternion round trip may move the last bit).
+    if (!pose_variable(image_id)) continue;
     Rigid3d& cam_from_world = model->images.at(image_id).cam_from_world;
     cam_from_world = Rigid3d(Eigen::Quaterniond(pose.q[0], pose.q[1], pose.q[2], pose.q[3]),
                              Eigen::Vector3d(pose.t[0], pose.t[1], pose.t[2]));
   }
   if (options.refine_intrinsics)
-    for (const auto& [camera_id, params] : cameras) model->cameras.at(camera_id).intrinsics.params = params;
+    for (const auto& [camera_id, params] : cameras)
+      if (config.constant_cameras.count(camera_id) == 0) model->cameras.at(camera_id).intrinsics.params = params;
   summary.final_rms_px = RmsError(*model, used_points, false);
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

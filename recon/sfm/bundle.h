@@ -37,6 +37,11 @@ struct BundleAdjustmentConfig {
   // ... and this one's translation keeps its largest coordinate, fixing the scale.
   image_id_t fixed_scale_image = 0;
   bool has_fixed_scale_image = false;
+  // Poses that never move, even among variable_images (known cameras: only
+  // their points are adjusted); they are not written back, so they stay bit-identical.
+  std::set<image_id_t> constant_poses;
+  // Cameras whose intrinsics never move, even with refine_intrinsics (known cameras).
+  std::set<camera_id_t> constant_cameras;
 };
 
 struct BundleAdjustmentSummary {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -123,7 +124,22 @@ StatusOr<BinaryReader> OpenRecords(const std::string& path, size_t min_record_by
   return r;
 }
 
-StatusOr<SparseModel> ReadBinary(const std::string& dir) {
+// kCorrupt naming the file and image when the stored quaternion is not a
+// rotation (norm further from 1 than the options allow, or not finite).
+Status CheckQuaternion(const std::string& path, image_id_t image_id, const std::string& name, const double q[4],
+                       const ModelReadOptions& options) {
+  const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  if (std::isfinite(norm) && norm > 0.0 && std::abs(norm - 1.0) <= options.max_quaternion_norm_error)
+    return Status::Ok();
+  char text[64];
+  std::snprintf(text, sizeof(text), "%.9g", norm);
+  return Status(StatusCode::kCorrupt, path + ": image " + std::to_string(image_id) + " '" + Printable(name) +
+                                          "' has a quaternion of norm " + text +
+                                          ", which is not a rotation (QW QX QY QZ must be a unit quaternion); "
+                                          "fix its pose or re-export the model");
+}
+
+StatusOr<SparseModel> ReadBinary(const std::string& dir, const ModelReadOptions& options) {
   SparseModel model;
   {
     uint64_t n = 0;
@@ -169,6 +185,7 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
           !r.CheckCount(num_points2D, 24))
         return Corrupt(r.error());
       VS_RETURN_IF_ERROR(CheckImageName(dir + "/images.bin", image.image_id, image.name));
+      VS_RETURN_IF_ERROR(CheckQuaternion(dir + "/images.bin", image.image_id, image.name, q, options));
       image.cam_from_world = Rigid3d(Eigen::Quaterniond(q[0], q[1], q[2], q[3]), Eigen::Vector3d(t[0], t[1], t[2]));
       image.points2D.resize(num_points2D);
       for (ModelPoint2D& p : image.points2D) {
@@ -177,6 +194,8 @@ StatusOr<SparseModel> ReadBinary(const std::string& dir) {
       model.images[image.image_id] = std::move(image);
     }
   }
+  std::error_code ec;
+  if (options.points3D_optional && !fs::exists(dir + "/points3D.bin", ec)) return model;
   {
     uint64_t n = 0;
     StatusOr<BinaryReader> records = OpenRecords(dir + "/points3D.bin", 43, &n);
@@ -225,7 +244,7 @@ Status ForEachDataLine(const std::string& path,
   return Status::Ok();
 }
 
-StatusOr<SparseModel> ReadText(const std::string& dir) {
+StatusOr<SparseModel> ReadText(const std::string& dir, const ModelReadOptions& options) {
   SparseModel model;
   auto bad = [](const std::string& path, int line) {
     return Corrupt(path + ": cannot parse line " + std::to_string(line));
@@ -257,6 +276,9 @@ StatusOr<SparseModel> ReadText(const std::string& dir) {
     std::getline(s, image.name);
     while (!image.name.empty() && (image.name.back() == '\r' || image.name.back() == ' ')) image.name.pop_back();
     VS_RETURN_IF_ERROR(CheckImageName(images_path + " line " + std::to_string(n), image.image_id, image.name));
+    const double q[4] = {qw, qx, qy, qz};
+    VS_RETURN_IF_ERROR(
+        CheckQuaternion(images_path + " line " + std::to_string(n), image.image_id, image.name, q, options));
     image.cam_from_world = Rigid3d(Eigen::Quaterniond(qw, qx, qy, qz), Eigen::Vector3d(tx, ty, tz));
     // The points line follows directly and may be empty, so read it raw.
     std::string points_line;
@@ -276,6 +298,8 @@ StatusOr<SparseModel> ReadText(const std::string& dir) {
     return Status::Ok();
   }));
   const std::string points_path = dir + "/points3D.txt";
+  std::error_code ec;
+  if (options.points3D_optional && !fs::exists(points_path, ec)) return model;
   VS_RETURN_IF_ERROR(ForEachDataLine(points_path, [&](std::istringstream& s, std::istream&, int& n) -> Status {
     ModelPoint3D point;
     int r, g, b;
@@ -334,12 +358,19 @@ Status SparseModel::Validate() const {
   return Status::Ok();
 }
 
-StatusOr<SparseModel> ReadSparseModel(const std::string& dir) {
+Status ModelReadOptions::Check() const {
+  if (!(max_quaternion_norm_error >= 0.0))
+    return Status(StatusCode::kInvalidArgument, "max_quaternion_norm_error must be >= 0");
+  return Status::Ok();
+}
+
+StatusOr<SparseModel> ReadSparseModel(const std::string& dir, const ModelReadOptions& options) {
+  VS_RETURN_IF_ERROR(options.Check());
   std::error_code ec;
   if (!fs::is_directory(dir, ec))
     return Status(StatusCode::kNotFound, "no model directory " + dir + "; run replay or capture first");
-  if (fs::exists(dir + "/cameras.bin", ec)) return ReadBinary(dir);
-  if (fs::exists(dir + "/cameras.txt", ec)) return ReadText(dir);
+  if (fs::exists(dir + "/cameras.bin", ec)) return ReadBinary(dir, options);
+  if (fs::exists(dir + "/cameras.txt", ec)) return ReadText(dir, options);
   return Status(StatusCode::kNotFound, dir + " holds no COLMAP model (cameras.bin or cameras.txt)");
 }
 

@@ -67,11 +67,22 @@ struct SparseModel {
 
 enum class ModelFormat { kBinary, kText };
 
+struct ModelReadOptions {
+  // points3D.{bin,txt} may be absent (a model of known cameras: cameras and
+  // images only); the model then has no points.
+  bool points3D_optional = false;
+  // Largest |norm - 1| of an image's quaternion as stored: a larger one is no
+  // rotation and kCorrupt naming the file and the image. Infinity: any
+  // non-zero quaternion is taken and normalized.
+  double max_quaternion_norm_error = std::numeric_limits<double>::infinity();
+  Status Check() const;
+};
+
 // Reads DIR/{cameras,images,points3D}.{bin,txt}; picks binary when both exist.
 // kNotFound names the missing file; kCorrupt the file and offset/line at fault,
 // and an image name that could lead outside the image folder (empty, absolute,
 // a ".." component, a NUL or other control character), naming the image.
-StatusOr<SparseModel> ReadSparseModel(const std::string& dir);
+StatusOr<SparseModel> ReadSparseModel(const std::string& dir, const ModelReadOptions& options = {});
 // Writes the three files atomically (temp + rename) into DIR (created if absent).
 Status WriteSparseModel(const SparseModel& model, const std::string& dir, ModelFormat format);
 

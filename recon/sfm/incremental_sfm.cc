@@ -51,6 +51,49 @@ std::pair<image_id_t, image_id_t> PairKey(image_id_t a, image_id_t b) {
   return a < b ? std::pair(a, b) : std::pair(b, a);
 }
 
+Eigen::Matrix3d KMatrix(const CameraIntrinsics& camera) {
+  Eigen::Matrix3d K;
+  const cv::Matx33d k = camera.K();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) K(r, c) = k(r, c);
+  return K;
+}
+
+bool SameIntrinsics(const CameraIntrinsics& a, const CameraIntrinsics& b) {
+  return a.model == b.model && a.width == b.width && a.height == b.height && a.params == b.params;
+}
+
+// A pair verified by the cameras' known relative pose instead of RANSAC: the
+// matches within `max_error` (normalized) of each other's epipolar lines
+// (Sampson distance) whose point lies in front of both cameras.
+TwoViewResult VerifyByKnownPose(const std::vector<Eigen::Vector2d>& normalized1,
+                                const std::vector<Eigen::Vector2d>& normalized2,
+                                const std::vector<FeatureMatch>& matches, const Rigid3d& cam2_from_cam1,
+                                double max_error, int min_num_inliers) {
+  TwoViewResult result;
+  if (cam2_from_cam1.translation.norm() <= 1e-12) return result;  // one centre: no epipolar geometry
+  const Rigid3d unit(cam2_from_cam1.rotation, cam2_from_cam1.translation.normalized());
+  const Eigen::Matrix3d E = Skew(unit.translation) * unit.rotation.toRotationMatrix();
+  const Rigid3d identity;
+  for (const FeatureMatch& m : matches) {
+    const Eigen::Vector3d x1 = normalized1[m.idx1].homogeneous();
+    const Eigen::Vector3d x2 = normalized2[m.idx2].homogeneous();
+    const Eigen::Vector3d Ex1 = E * x1;
+    const Eigen::Vector3d Etx2 = E.transpose() * x2;
+    const double c = x2.dot(Ex1);
+    const double denominator = Ex1.head<2>().squaredNorm() + Etx2.head<2>().squaredNorm();
+    if (!(denominator > 0.0) || c * c > max_error * max_error * denominator) continue;
+    const std::optional<Eigen::Vector3d> X = TriangulatePoint(identity, unit, normalized1[m.idx1], normalized2[m.idx2]);
+    if (!X || X->z() <= 0.0 || (unit * *X).z() <= 0.0) continue;
+    result.inliers.push_back(m);
+  }
+  result.E = E;
+  result.cam2_from_cam1 = unit;
+  result.num_pose_inliers = static_cast<int>(result.inliers.size());
+  result.verified = static_cast<int>(result.inliers.size()) >= min_num_inliers;
+  return result;
+}
+
 }  // namespace
 
 struct IncrementalSfm::Shot {
@@ -60,6 +103,8 @@ struct IncrementalSfm::Shot {
   SiftFeatures features;
   std::vector<Eigen::Vector2d> normalized;  // per keypoint, undistorted
   std::vector<image_id_t> partners;         // in match order
+  camera_id_t camera_id = kCameraId;
+  const KnownPose* known = nullptr;         // its known camera (in options_.known_poses), or none
   bool registered = false;
   int last_correspondences = 0;
   int last_pose_inliers = 0;
@@ -145,6 +190,12 @@ Status IncrementalSfmOptions::Check() const {
   if (known_intrinsics) {
     Status check = CheckSfmCamera(*known_intrinsics);
     if (!check.ok()) return Status(check.code(), "known intrinsics: " + check.message());
+  }
+  for (const auto& [name, pose] : known_poses) {
+    Status check = CheckSfmCamera(pose.intrinsics);
+    if (!check.ok()) return Status(check.code(), "known camera of " + name + ": " + check.message());
+    if (!pose.cam_from_world.rotation.coeffs().allFinite() || !pose.cam_from_world.translation.allFinite())
+      return Status(StatusCode::kInvalidArgument, "known pose of " + name + " is not finite");
   }
   if (global_ba_every < 0) return Status(StatusCode::kInvalidArgument, "global_ba_every must be >= 0");
   VS_RETURN_IF_ERROR(self_calibration.Check());
@@ -284,12 +335,46 @@ Status IncrementalSfm::SetCamera(int width, int height, const std::string& image
   return Status::Ok();
 }
 
+StatusOr<camera_id_t> IncrementalSfm::KnownCamera(const CameraIntrinsics& intrinsics) {
+  for (camera_id_t id : fixed_cameras_)
+    if (SameIntrinsics(model_.cameras.at(id).intrinsics, intrinsics)) return id;
+  const camera_id_t id = camera_known_ ? next_camera_id_++ : kCameraId;
+  VS_RETURN_IF_ERROR(database_->WriteCamera(id, intrinsics, true));
+  model_.cameras[id] = ModelCamera{id, intrinsics};
+  fixed_cameras_.insert(id);
+  if (id == kCameraId) {
+    camera_ = intrinsics;
+    prior_camera_ = intrinsics;
+    camera_known_ = true;
+  }
+  Progress("camera " + std::to_string(id) + " " + intrinsics.model + " " + intrinsics.ParamsString() +
+           " (known pose), kept fixed");
+  return id;
+}
+
+const CameraIntrinsics& IncrementalSfm::CameraOf(const Shot& shot) const {
+  return model_.cameras.at(shot.camera_id).intrinsics;
+}
+
+std::optional<Rigid3d> IncrementalSfm::PoseOf(const Shot& shot) const {
+  if (shot.registered) return model_.images.at(shot.image_id).cam_from_world;
+  if (shot.known) return shot.known->cam_from_world;
+  return std::nullopt;
+}
+
+int IncrementalSfm::NumKnownRegistered() const {
+  int count = 0;
+  for (const auto& [id, image] : model_.images) count += shots_.at(id)->known ? 1 : 0;
+  return count;
+}
+
 void IncrementalSfm::UpdateNormalized(Shot* shot) const {
-  const SfmCameraModel model = *SfmCameraModelFromName(camera_.model);
+  const CameraIntrinsics& camera = CameraOf(*shot);
+  const SfmCameraModel model = *SfmCameraModelFromName(camera.model);
   shot->normalized.resize(shot->features.keypoints.size());
   for (size_t i = 0; i < shot->features.keypoints.size(); ++i) {
     const SiftKeypoint& kp = shot->features.keypoints[i];
-    shot->normalized[i] = SfmPixelToNormalized(model, camera_.params, Eigen::Vector2d(kp.x, kp.y));
+    shot->normalized[i] = SfmPixelToNormalized(model, camera.params, Eigen::Vector2d(kp.x, kp.y));
   }
 }
 
@@ -315,10 +400,24 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path,
     return Status(StatusCode::kInvalidArgument,
                   "a shot named " + name + " was already added; give every shot its own file name");
 
+  auto known = options_.known_poses.find(name);
+  const KnownPose* known_pose = known == options_.known_poses.end() ? nullptr : &known->second;
+
   const cv::Mat image = cv::imread(image_path, cv::IMREAD_COLOR);
   if (image.empty())
     return Status(StatusCode::kCorrupt, "cannot decode shot " + image_path + "; re-take it or remove the file");
-  if (!camera_known_) {
+  camera_id_t camera_id = kCameraId;
+  if (known_pose) {
+    const CameraIntrinsics& camera = known_pose->intrinsics;
+    if (image.cols != camera.width || image.rows != camera.height)
+      return Status(StatusCode::kInvalidArgument,
+                    "shot " + image_path + " is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                        " but its known camera is " + std::to_string(camera.width) + "x" +
+                        std::to_string(camera.height) + "; give the poses of the images as they are");
+    StatusOr<camera_id_t> id = KnownCamera(camera);
+    if (!id.ok()) return id.status();
+    camera_id = *id;
+  } else if (!camera_known_) {
     VS_RETURN_IF_ERROR(SetCamera(image.cols, image.rows, image_path));
   } else if (image.cols != camera_.width || image.rows != camera_.height) {
     return Status(StatusCode::kInvalidArgument,
@@ -331,6 +430,8 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path,
   shot->image_id = next_image_id_;
   shot->name = name;
   shot->path = image_path;
+  shot->camera_id = camera_id;
+  shot->known = known_pose;
   double extraction_s = 0.0;
   {
     ScopedTimer timer(&extraction_s);
@@ -341,7 +442,7 @@ StatusOr<ImageAddResult> IncrementalSfm::AddImage(const std::string& image_path,
   {
     ScopedTimer timer(&timings_.database_s);
     VS_RETURN_IF_ERROR(database_->BeginTransaction());
-    Status status = database_->WriteImage(shot->image_id, name, kCameraId);
+    Status status = database_->WriteImage(shot->image_id, name, camera_id);
     if (status.ok()) status = database_->WriteFeatures(shot->image_id, shot->features);
     if (status.ok()) status = database_->Commit();
     if (!status.ok()) {
@@ -380,7 +481,6 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
   }
   if (partners.empty()) return Status::Ok();
 
-  const double focal = SfmMeanFocal(camera_);
   std::vector<std::unique_ptr<Pair>> new_pairs(partners.size());
   std::vector<std::vector<FeatureMatch>> raw_matches(partners.size());
   std::vector<double> matching_s(partners.size(), 0.0), verification_s(partners.size(), 0.0);
@@ -392,11 +492,20 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
       auto pair = std::make_unique<Pair>();
       pair->image_id1 = first->image_id;
       pair->image_id2 = second->image_id;
+      // Pixel thresholds in normalized units: the pair's mean focal (one camera in most sessions).
+      const double focal = 0.5 * (SfmMeanFocal(CameraOf(*first)) + SfmMeanFocal(CameraOf(*second)));
+      // Both poses given: verified by their epipolar geometry (matched guided
+      // by them only with known_pose_pairs_guided).
+      const bool known_pair = first->known && second->known;
+      const std::optional<Rigid3d> first_pose = PoseOf(*first);
+      const std::optional<Rigid3d> second_pose = PoseOf(*second);
+      const bool guided = (known_pair && options_.known_pose_pairs_guided) ||
+                          (matching == Matching::kGuidedByPoses && first->registered && second->registered);
+      const Rigid3d second_from_first =
+          first_pose && second_pose ? *second_pose * first_pose->Inverse() : Rigid3d();
       {
         ScopedTimer timer(&matching_s[i]);
-        if (matching == Matching::kGuidedByPoses && first->registered && second->registered) {
-          const Rigid3d second_from_first =
-              model_.images.at(second->image_id).cam_from_world * model_.images.at(first->image_id).cam_from_world.Inverse();
+        if (guided && first_pose && second_pose) {
           const Eigen::Matrix3d E = Skew(second_from_first.translation) * second_from_first.rotation.toRotationMatrix();
           raw_matches[i] = MatchSiftFeaturesGuided(first->features.descriptors, second->features.descriptors,
                                                    first->normalized, second->normalized, E,
@@ -409,11 +518,16 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
       pair->num_matches = static_cast<int>(raw_matches[i].size());
       {
         ScopedTimer timer(&verification_s[i]);
-        // RANSAC draws from the thread's generator: seed it per pair so that
-        // results do not depend on which thread ran the pair.
-        cv::setRNGSeed(static_cast<int>(pair->image_id1 * 7919 + pair->image_id2));
-        pair->geometry =
-            VerifyCalibratedPair(first->normalized, second->normalized, raw_matches[i], focal, options_.two_view);
+        if (known_pair) {
+          pair->geometry = VerifyByKnownPose(first->normalized, second->normalized, raw_matches[i], second_from_first,
+                                             options_.two_view.max_error_px / focal, options_.two_view.min_num_inliers);
+        } else {
+          // RANSAC draws from the thread's generator: seed it per pair so that
+          // results do not depend on which thread ran the pair.
+          cv::setRNGSeed(static_cast<int>(pair->image_id1 * 7919 + pair->image_id2));
+          pair->geometry =
+              VerifyCalibratedPair(first->normalized, second->normalized, raw_matches[i], focal, options_.two_view);
+        }
       }
       new_pairs[i] = std::move(pair);
     }
@@ -424,13 +538,6 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
   }
   {
     ScopedTimer timer(&timings_.database_s);
-    const Eigen::Matrix3d K_inv = [&] {
-      Eigen::Matrix3d K;
-      const cv::Matx33d k = camera_.K();
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) K(r, c) = k(r, c);
-      return Eigen::Matrix3d(K.inverse());
-    }();
     VS_RETURN_IF_ERROR(database_->BeginTransaction());
     for (size_t i = 0; i < new_pairs.size(); ++i) {
       const std::unique_ptr<Pair>& pair = new_pairs[i];
@@ -445,7 +552,9 @@ Status IncrementalSfm::Match(const std::string& name, const std::vector<std::str
       if (pair->geometry.verified) {
         geometry.inliers = pair->geometry.inliers;
         geometry.E = pair->geometry.E;
-        geometry.F = K_inv.transpose() * pair->geometry.E * K_inv;
+        const Eigen::Matrix3d K1_inv = KMatrix(CameraOf(*shots_.at(pair->image_id1))).inverse();
+        const Eigen::Matrix3d K2_inv = KMatrix(CameraOf(*shots_.at(pair->image_id2))).inverse();
+        geometry.F = K2_inv.transpose() * pair->geometry.E * K1_inv;
         geometry.cam2_from_cam1 = pair->geometry.cam2_from_cam1;
       }
       Status status = database_->WriteTwoViewGeometry(pair->image_id1, pair->image_id2, geometry);
@@ -562,7 +671,9 @@ bool IncrementalSfm::SelfCalibrationDue() {
 
 IntrinsicsReport IncrementalSfm::Intrinsics() const {
   const CameraIntrinsics& current = model_.cameras.count(kCameraId) ? model_.cameras.at(kCameraId).intrinsics : camera_;
-  return MakeIntrinsicsReport(prior_camera_, current, options_.known_intrinsics.has_value(), intrinsics_refined_);
+  return MakeIntrinsicsReport(prior_camera_, current,
+                              options_.known_intrinsics.has_value() || fixed_cameras_.count(kCameraId) > 0,
+                              intrinsics_refined_);
 }
 
 ModelQuality IncrementalSfm::Quality(const ModelQualityOptions& options) const {
@@ -585,6 +696,14 @@ StatusOr<RegisterResult> IncrementalSfm::RegisterNext(const std::string& name) {
       return already;
     }
     ScopedTimer timer(&timings_.registration_s);
+    if (shot->known) {
+      // Its camera is given: no initial pair, no PnP; the pose is taken as it is.
+      AddToModel(shot, shot->known->cam_from_world);
+      RegisterResult placed;
+      placed.outcome = RegisterOutcome::kRegistered;
+      placed.message = shot->name + " placed at its known pose";
+      return placed;
+    }
     return HasModel() ? TryRegister(shot) : TryInitialize(shot);
   }();
   if (!result.ok()) return result;
@@ -599,7 +718,7 @@ StatusOr<RegisterResult> IncrementalSfm::RegisterNext(const std::string& name) {
 void IncrementalSfm::AddToModel(Shot* shot, const Rigid3d& cam_from_world) {
   ModelImage image;
   image.image_id = shot->image_id;
-  image.camera_id = kCameraId;
+  image.camera_id = shot->camera_id;
   image.name = shot->name;
   image.cam_from_world = cam_from_world;
   image.points2D.resize(shot->features.keypoints.size());
@@ -1200,17 +1319,22 @@ void IncrementalSfm::ChooseGauge() {
 
 Status IncrementalSfm::AdjustInProcess(AdjustScope scope) {
   BundleAdjustmentConfig config;
-  config.has_fixed_pose_image = model_.images.count(gauge_pose_image_) > 0;
+  // Two known poses fix the gauge themselves (they never move).
+  const bool known_gauge = NumKnownRegistered() >= 2;
+  config.has_fixed_pose_image = !known_gauge && model_.images.count(gauge_pose_image_) > 0;
   config.fixed_pose_image = gauge_pose_image_;
-  config.has_fixed_scale_image = model_.images.count(gauge_scale_image_) > 0;
+  config.has_fixed_scale_image = !known_gauge && model_.images.count(gauge_scale_image_) > 0;
   config.fixed_scale_image = gauge_scale_image_;
+  for (const auto& [id, image] : model_.images)
+    if (shots_.at(id)->known) config.constant_poses.insert(id);
+  config.constant_cameras = fixed_cameras_;
   BundleAdjustmentOptions ba_options;
   if (scope == AdjustScope::kGlobal) {
     for (const auto& [id, image] : model_.images) config.variable_images.insert(id);
     config.all_points = true;
     ba_options = options_.global_ba;
-    ba_options.refine_intrinsics =
-        !options_.known_intrinsics && options_.refine_unknown_intrinsics && SelfCalibrationDue();
+    ba_options.refine_intrinsics = !options_.known_intrinsics && !fixed_cameras_.count(kCameraId) &&
+                                   options_.refine_unknown_intrinsics && SelfCalibrationDue();
   } else {
     if (!model_.images.count(last_registered_)) return Status::Ok();
     // The newest shot and the shots sharing the most points with it.
@@ -1268,12 +1392,17 @@ Status IncrementalSfm::AdjustWithColmap() {
     return Status(StatusCode::kIoError,
                   "cannot create " + output.string() + ": " + ec.message() + "; check the workspace is writable");
   VS_RETURN_IF_ERROR(WriteSparseModel(model_, input.string(), ModelFormat::kBinary));
-  const bool refine = !options_.known_intrinsics && options_.refine_unknown_intrinsics && SelfCalibrationDue();
+  const bool refine = !options_.known_intrinsics && !fixed_cameras_.count(kCameraId) &&
+                      options_.refine_unknown_intrinsics && SelfCalibrationDue();
+  // COLMAP cannot hold single poses: with known poses in the model, every pose stays (only points move).
+  const bool known = NumKnownRegistered() > 0;
   ColmapRunner runner(options_.colmap);
-  StatusOr<ColmapRunResult> run = runner.Run({"bundle_adjuster", "--input_path", input.string(), "--output_path",
-                                              output.string(), "--BundleAdjustment.refine_focal_length",
-                                              refine ? "1" : "0", "--BundleAdjustment.refine_principal_point", "0",
-                                              "--BundleAdjustment.refine_extra_params", refine ? "1" : "0"});
+  std::vector<std::string> args = {"bundle_adjuster", "--input_path", input.string(), "--output_path",
+                                   output.string(), "--BundleAdjustment.refine_focal_length", refine ? "1" : "0",
+                                   "--BundleAdjustment.refine_principal_point", "0",
+                                   "--BundleAdjustment.refine_extra_params", refine ? "1" : "0"};
+  if (known) args.insert(args.end(), {"--BundleAdjustment.refine_extrinsics", "0"});
+  StatusOr<ColmapRunResult> run = runner.Run(args);
   if (!run.ok())
     return Status(run.status().code(),
                   "COLMAP bundle adjustment failed, the model is unchanged: " + run.status().message());
@@ -1297,7 +1426,8 @@ Status IncrementalSfm::AdjustWithColmap() {
     if (!adjusted->points3D.count(id))
       return Status(StatusCode::kCorrupt,
                     "COLMAP bundle adjustment lost point " + std::to_string(id) + "; the model is unchanged");
-  for (auto& [id, image] : model_.images) image.cam_from_world = adjusted->images.at(id).cam_from_world;
+  for (auto& [id, image] : model_.images)
+    if (!known) image.cam_from_world = adjusted->images.at(id).cam_from_world;
   for (auto& [id, point] : model_.points3D) point.xyz = adjusted->points3D.at(id).xyz;
   if (refine) {
     intrinsics_refined_ = true;
@@ -1349,8 +1479,8 @@ Status IncrementalSfm::Remove(const std::string& name) {
     for (uint32_t idx = 0; idx < image.points2D.size(); ++idx) DeleteObservation(id, idx);
     model_.images.erase(id);
     shot->registered = false;
-    if (model_.images.size() < 2) {
-      // One shot is no model: back to waiting for a pair.
+    if (model_.images.size() < 2 && NumKnownRegistered() == 0) {
+      // One shot is no model: back to waiting for a pair (a known pose needs none).
       while (!model_.points3D.empty()) DeletePoint(model_.points3D.begin()->first);
       for (auto& [other_id, other] : shots_) other->registered = false;
       model_.images.clear();

@@ -39,6 +39,7 @@
 #include "recon/sfm/database.h"
 #include "recon/sfm/features.h"
 #include "recon/sfm/geometry.h"
+#include "recon/sfm/known_poses.h"
 #include "recon/sfm/model_quality.h"
 #include "recon/sfm/retrieval.h"
 
@@ -71,6 +72,22 @@ struct IncrementalSfmOptions {
   // How colmap runs for Adjust(kColmap) (binary, timeout, log folder; an
   // empty log_dir means workspace/colmap/logs).
   ColmapRunnerOptions colmap;
+  // Shots with known cameras, by image name (recon/sfm/known_poses.h): such a
+  // shot is placed by RegisterNext at its pose with its intrinsics, both held
+  // fixed through every adjustment (only points move), with no initial pair,
+  // PnP or self-calibration; its size must be its camera's. Other shots
+  // register by PnP against the points triangulated from the known ones.
+  std::map<std::string, KnownPose> known_poses;
+  // A pair of two shots with known poses is verified by their epipolar
+  // geometry (matches within two_view.max_error_px of each other's epipolar
+  // lines, in front of both cameras) instead of essential-matrix RANSAC:
+  // nothing is estimated that is already known. Matching them guided by the
+  // poses as well (only keypoints near the epipolar lines compared, the ratio
+  // test among those) finds more matches but more wrong ones along the lines:
+  // synthetic ring 5225 points, 99th percentile 1.3 m off the surface, vs 3987
+  // and 21 mm with full matching; dino 731 points, 97.4 % on the object, vs
+  // 589 and 100 %. Off by default.
+  bool known_pose_pairs_guided = false;
   // Known intrinsics (calibration, user): kept fixed. Scaled when the shots
   // have another size with the same aspect ratio. Unset: EXIF focal prior,
   // else a guess of 1.2 x the larger side (COLMAP's), refined in global BA.
@@ -275,8 +292,9 @@ class IncrementalSfm {
   // earlier shot it matched best with enough baseline; else registers it in
   // the model by PnP against the 3D points its matched partners see, or, with
   // too few of those, from its verified pair with a registered shot (see
-  // pair_extension_min_inliers). An outcome that is not an error is a
-  // RegisterResult; errors are Status.
+  // pair_extension_min_inliers). A shot of options.known_poses is placed at
+  // its known pose instead (kRegistered, "placed at its known pose"; it needs
+  // no partner). An outcome that is not an error is a RegisterResult; errors are Status.
   StatusOr<RegisterResult> RegisterNext(const std::string& name);
 
   // Added shots most similar to `name` by image retrieval (retrieval.h) that
@@ -341,6 +359,13 @@ class IncrementalSfm {
   std::vector<FeatureMatch> OrientedInliers(const Pair& pair, image_id_t from) const;
   ShotMatchStatistics ComputeStats(const Shot& shot) const;
   Status SetCamera(int width, int height, const std::string& image_path);
+  // The camera of a shot with a known pose: camera 1 when it is the first
+  // camera, else an existing known camera with the same intrinsics, else a new one.
+  StatusOr<camera_id_t> KnownCamera(const CameraIntrinsics& intrinsics);
+  const CameraIntrinsics& CameraOf(const Shot& shot) const;
+  // The pose of a shot when it is known before registration or registered.
+  std::optional<Rigid3d> PoseOf(const Shot& shot) const;
+  int NumKnownRegistered() const;
   void UpdateNormalized(Shot* shot) const;
   StatusOr<RegisterResult> TryInitialize(Shot* shot);
   // Median triangulation angle, homography ratio and well-placed points of a
@@ -392,6 +417,9 @@ class IncrementalSfm {
   SparseModel model_;
   CameraIntrinsics camera_;
   bool camera_known_ = false;  // set from options or the first shot
+  // Cameras of known poses: never refined. Camera 1 is among them when the first shot had a known pose.
+  std::set<camera_id_t> fixed_cameras_;
+  camera_id_t next_camera_id_ = 2;
   CameraIntrinsics prior_camera_;   // camera_ as first set (the prior of self-calibration)
   bool intrinsics_refined_ = false;  // self-calibrated in at least one global adjustment
   bool self_calibration_due_ = false;  // sticky: the views have constrained the intrinsics once

@@ -14,6 +14,7 @@ add_executable(viewsphere
   cmd_dense.cc
   cmd_clean.cc
   cmd_mesh.cc
+  cmd_segment.cc
   cmd_hull.cc
   cmd_measure.cc
   cmd_export.cc
@@ -21,7 +22,8 @@ add_executable(viewsphere
   cmd_gui.cc
   bench/cmd_bench.cc
   bench/guidance_bench.cc
-  bench/gui_bench.cc)
+  bench/gui_bench.cc
+  bench/poses_bench.cc)
 target_link_libraries(viewsphere PRIVATE viewsphere_ui_gui viewsphere_ui_session viewsphere_fixtures_session Open3D::Open3D
   CLI11::CLI11)
 # build/viewsphere, where the README and scripts expect it.

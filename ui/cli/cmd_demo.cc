@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include "capture/gl_context.h"
 #include "ui/cli/commands.h"
@@ -48,7 +49,7 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
       "saved to the session and goes through the real SfM, examinations and triage. Prints the hint per shot and\n"
       "the final coverage; the model goes to DIR/model. Exit 0 when the object is completely covered.");
   cmd->add_option("--session", *dir, "session folder (default: ./viewsphere-demo, or -2, -3 ... if taken)");
-  cmd->add_option("--object", *object, "synthetic object: textured or weak-top")->capture_default_str();
+  cmd->add_option("--object", *object, "synthetic object: textured, weak-top (weakly textured top) or plain (no texture at all)")->capture_default_str();
   cmd->add_option("--seed", options->scene.seed, "world seed")->capture_default_str();
   cmd->add_option("--person-seed", options->person.seed, "seed of the person's aim errors and slips")->capture_default_str();
   cmd->add_option("--max-shots", options->max_shots, "shot budget")->capture_default_str();
@@ -58,6 +59,9 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("--ring", *ring, "baseline: walk a 10° ring at one elevation and ignore the hints");
   cmd->add_flag("--json", session->json, "one JSON object per shot and a summary line on stdout");
   cmd->add_flag("--no-colmap{false}", session->loop.final_colmap_adjust, "skip COLMAP's bundle_adjuster at the end");
+  cmd->add_flag_callback(
+      "--silhouettes", [session] { session->loop.guidance.UseSilhouettes(); },
+      "count faces the shots see as covered even without SfM points (always on for --object plain)");
   cmd->add_option("--screenshots", *screenshots,
                   "draw the capture screen offscreen (no display needed) into this folder: every moment of the walk,\n"
                   "or what --script asks for; each PNG with a JSON of what it shows");
@@ -67,12 +71,15 @@ void AddDemoCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("--script", *script,
                   "GUI script (JSON {\"steps\": [...]}: wait for shots/registered/model/complete, key, click, screenshot)");
   cmd->callback([context, options, session, dir, object, ring, screenshots, script, window] {
-    if (*object != "textured" && *object != "weak-top") {
-      context->exit_code = ReportError(Status(StatusCode::kInvalidArgument, "--object must be textured or weak-top"));
+    std::optional<SyntheticSceneOptions::Object> kind = ParseSyntheticObject(*object);
+    if (!kind) {
+      context->exit_code = ReportError(Status(StatusCode::kInvalidArgument,
+                                              "--object '" + *object + "' is not a synthetic object: use textured, weak-top or plain"));
       return;
     }
-    options->scene.object =
-        *object == "weak-top" ? SyntheticSceneOptions::Object::kWeakTop : SyntheticSceneOptions::Object::kTextured;
+    options->scene.object = *kind;
+    // The plain object has no texture: its coverage comes from the silhouettes.
+    if (*kind == SyntheticSceneOptions::Object::kPlain) session->loop.guidance.UseSilhouettes();
     options->guided = !*ring;
     const std::string session_dir = dir->empty() ? FreshDemoDir() : *dir;
     if (SessionStore::Exists(session_dir)) {
@@ -140,15 +147,17 @@ int ResumeDemo(CommandContext* context, const std::string& session_dir, const Se
   OperatorRunOptions options;
   options.scene.seed = app.value("seed", options.scene.seed);
   options.person.seed = app.value("person_seed", options.person.seed);
-  options.scene.object = app.value("object", std::string("textured")) == "weak-top"
-                             ? SyntheticSceneOptions::Object::kWeakTop
-                             : SyntheticSceneOptions::Object::kTextured;
+  options.scene.object =
+      ParseSyntheticObject(app.value("object", std::string("textured"))).value_or(SyntheticSceneOptions::Object::kTextured);
   options.guided = app.value("guided", true);
   options.max_shots = app.value("max_shots", options.max_shots);
   options.width = app.value("width", options.width);
   options.height = app.value("height", options.height);
   options.focal_px = app.value("focal_px", options.focal_px);
-  return Report(RunSimulatedOperator(session_dir, options, session, true), session_dir, session.json);
+  SessionLoopOptions loop = session;
+  if (options.scene.object == SyntheticSceneOptions::Object::kPlain || app.value("silhouettes", false))
+    loop.loop.guidance.UseSilhouettes();
+  return Report(RunSimulatedOperator(session_dir, options, loop, true), session_dir, session.json);
 }
 
 }  // namespace viewsphere

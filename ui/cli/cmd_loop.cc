@@ -1,5 +1,6 @@
 // `viewsphere capture`, `replay` and `resume`: the guided capture loop on a
 // camera, on a recorded folder, or continuing an interrupted session.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -9,7 +10,9 @@
 #include <memory>
 #include <set>
 
+#include "capture/folder_source.h"
 #include "capture/session_recorder.h"
+#include "recon/sfm/known_poses.h"
 #include "ui/cli/commands.h"
 #include "ui/session/operator_run.h"
 #include "ui/gui/live_app.h"
@@ -79,6 +82,10 @@ void AddLoopOptions(CLI::App* cmd, SessionLoopOptions* options) {
                 "skip COLMAP's bundle_adjuster at the end (the in-process adjustment stays)");
   cmd->add_option("--colmap-timeout", options->colmap_timeout_s, "seconds colmap may run at the end")
       ->capture_default_str();
+  cmd->add_flag_callback(
+      "--silhouettes", [options] { options->loop.guidance.UseSilhouettes(); },
+      "textureless object: count a face as covered when the shots see it even where SfM finds no points\n"
+      "(its shape then comes from `segment` and `hull`); the faces covered only this way are named");
 }
 
 // Reads `viewsphere resume`'s view of a session: the command that made it.
@@ -98,6 +105,39 @@ SessionOrigin OriginOf(const SessionSnapshot& snapshot) {
   return origin;
 }
 
+// The image files a folder replay reads (its listing without a manifest), in name order.
+std::vector<std::string> FolderImages(const std::string& folder) {
+  std::vector<std::string> files;
+  std::error_code ec;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    std::error_code file_ec;
+    if (name.empty() || name[0] == '.' || !it->is_regular_file(file_ec) || !HasImageExtension(name)) continue;
+    files.push_back(it->path().string());
+  }
+  std::sort(files.begin(), files.end(), [](const std::string& a, const std::string& b) {
+    return NaturalLess(fs::path(a).filename().string(), fs::path(b).filename().string());
+  });
+  return files;
+}
+
+// --poses: the known cameras, checked against every file of the folder
+// before anything is written (a file without a pose, another size, a bad model
+// is an error naming the file).
+StatusOr<KnownPoses> LoadReplayPoses(const std::string& poses_dir, const std::string& unit, const std::string& folder) {
+  VS_RETURN_IF_ERROR(CheckPosesUnit(unit));
+  StatusOr<KnownPoses> poses = ReadKnownPoses(fs::absolute(poses_dir).lexically_normal().string());
+  if (!poses.ok()) return poses.status();
+  StatusOr<KnownPosesMatch> match = MatchKnownPoses(*poses, FolderImages(folder));
+  if (!match.ok()) return match.status();
+  PrintErr("known poses: " + std::to_string(match->matched) + " files matched by name in " + poses->source_dir +
+           (match->unused_names.empty()
+                ? std::string()
+                : "; " + std::to_string(match->unused_names.size()) + " of its images are not in the folder (ignored)") +
+           (unit.empty() ? "; unit unknown (give --poses-unit m|mm for a metric scale)" : "; 1 unit = 1 " + unit));
+  return poses;
+}
+
 }  // namespace
 
 void AddReplayCommand(CLI::App* app, CommandContext* context) {
@@ -115,12 +155,20 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("--camera-params", run->record.camera_params,
                   "known intrinsics, COLMAP model and parameters, e.g. \"PINHOLE 520,520,320,240\" (kept fixed)");
   cmd->add_flag("--strict", *strict, "reject shots far from the hint too");
+  auto poses = std::make_shared<std::string>();
+  auto poses_unit = std::make_shared<std::string>();
+  cmd->add_option("--poses", *poses,
+                  "known cameras: a COLMAP model folder (cameras.txt + images.txt, or .bin; points3D optional) whose\n"
+                  "images are named as the files; every file is placed at its pose with its intrinsics, both kept\n"
+                  "fixed (only the points are triangulated and adjusted); the model's other images are ignored");
+  cmd->add_option("--poses-unit", *poses_unit,
+                  "what one unit of --poses is: m or mm (then `measure` takes its scale from the poses)");
   auto gate = std::make_shared<bool>(false);
   cmd->add_flag("--quality-gate", *gate,
                 "apply the shot quality gate (sharpness, clipping) to the files; off by default: a recorded folder's "
                 "files are its shots, and curated sets often have black backgrounds");
   AddLoopOptions(cmd, &run->session);
-  cmd->callback([context, run, folder, strict, gate] {
+  cmd->callback([context, run, folder, strict, gate, poses, poses_unit] {
     if (Status check = run->session.Check(); !check.ok()) {
       context->exit_code = ReportError(check);
       return;
@@ -139,9 +187,38 @@ void AddReplayCommand(CLI::App* app, CommandContext* context) {
     }
     LiveCaptureOptions replay = *run;
     const std::string absolute = fs::absolute(*folder).lexically_normal().string();
+    nlohmann::json poses_record;
+    if (!poses_unit->empty() && poses->empty()) {
+      context->exit_code = ReportError(Status(StatusCode::kInvalidArgument, "--poses-unit needs --poses MODEL"));
+      return;
+    }
+    if (!poses->empty()) {
+      if (!run->record.camera_params.empty()) {
+        context->exit_code = ReportError(Status(StatusCode::kInvalidArgument,
+                                                "--camera-params and --poses both give the intrinsics; the poses' "
+                                                "cameras are used: leave out --camera-params"));
+        return;
+      }
+      StatusOr<KnownPoses> known = LoadReplayPoses(*poses, *poses_unit, absolute);
+      if (!known.ok()) {
+        context->exit_code = ReportError(known.status());
+        return;
+      }
+      // One camera for every file: the session's intrinsics are that camera (trusted, kept fixed).
+      const SparseModel cameras = KnownPosesModel(*known);
+      if (cameras.cameras.size() == 1) {
+        const CameraIntrinsics& camera = cameras.cameras.begin()->second.intrinsics;
+        replay.record.camera_params = camera.model + " " + camera.ParamsString();
+      }
+      poses_record = {{"source", EscapeNonUtf8(known->source_dir)}, {"unit", *poses_unit}};
+      replay.session.known_poses = std::move(*known);
+      replay.session.poses_unit = *poses_unit;
+    }
     replay.record.camera_uri = "folder:" + absolute;
     replay.record.interval_s = 0.0;
-    replay.record.app_options = {{"command", "replay"}, {"folder", absolute}, {"strict", *strict}, {"quality_gate", *gate}};
+    replay.record.app_options = {{"command", "replay"}, {"folder", absolute}, {"strict", *strict}, {"quality_gate", *gate},
+                                 {"silhouettes", replay.session.loop.guidance.UsesSilhouettes()}};
+    if (!poses_record.is_null()) replay.record.app_options["poses"] = poses_record;
     if (!*gate) DisableQualityGate(&replay.record.quality);
     replay.session.originals_dir = absolute;
     replay.session.loop.guidance.examination.reject_off_hint = *strict;
@@ -203,7 +280,8 @@ void AddCaptureCommand(CLI::App* app, CommandContext* context) {
       return;
     }
     LiveCaptureOptions capture = *run;
-    capture.record.app_options = {{"command", "capture"}};
+    capture.record.app_options = {{"command", "capture"},
+                                  {"silhouettes", capture.session.loop.guidance.UsesSilhouettes()}};
     if (!*window && script->empty() && screens->screenshot_dir.empty()) {
       context->exit_code = RunLoop(context, capture);
       return;
@@ -244,7 +322,19 @@ void AddResumeCommand(CLI::App* app, CommandContext* context) {
     run.record.session_dir = *dir;
     run.record.camera_uri = snapshot.header.camera.uri;
     run.record.app_options = origin.app;
+    if (origin.app.is_object() && origin.app.value("silhouettes", false)) run.session.loop.guidance.UseSilhouettes();
     if (origin.record.is_object()) run.record.camera_params = origin.record.value("camera_params", std::string());
+    if (origin.app.is_object() && origin.app.contains("poses")) {
+      // The session's own copy of the known poses (SESSION/poses/), not the folder they came from.
+      StatusOr<KnownPoses> known = ReadSessionPoses(*dir);
+      StatusOr<std::optional<SessionPosesInfo>> info = ReadSessionPosesInfo(*dir);
+      if (!known.ok() || !info.ok()) {
+        context->exit_code = ReportError(!known.ok() ? known.status() : info.status());
+        return;
+      }
+      run.session.known_poses = std::move(*known);
+      if (*info) run.session.poses_unit = (*info)->unit;
+    }
     std::error_code ec;
     if (origin.command == "replay") {
       const std::string folder = origin.app.value("folder", std::string());

@@ -12,7 +12,7 @@ void AddMeshCommand(CLI::App* app, CommandContext* context) {
   CLI::App* cmd = app->add_subcommand("mesh", "Poisson surface of the cleaned cloud, coloured from the images");
   auto session = std::make_shared<std::string>();
   auto options = std::make_shared<MeshOptions>();
-  cmd->add_option("session", *session, "Session folder (reads dense/cleaned.ply or fused.ply, writes mesh/mesh.ply)")
+  cmd->add_option("session", *session, "Session folder (reads dense/filled.ply, cleaned.ply or fused.ply, else hull/hull.ply; writes mesh/mesh.ply)")
       ->required();
   cmd->add_option("--depth", options->poisson_depth, "Poisson octree depth (resolution 2^depth)")->capture_default_str();
   cmd->add_option("--trim-quantile", options->density_trim_quantile,
@@ -38,6 +38,13 @@ void AddMeshCommand(CLI::App* app, CommandContext* context) {
       return;
     }
     const MeshReport& m = report->mesh;
+    if (report->from_hull) {
+      std::printf("no dense cloud: the hull's surface (%zu triangles, %s) -> %s\n", m.triangles,
+                  report->input_path.c_str(), report->output_path.c_str());
+      context->exit_code = 0;
+      return;
+    }
+    std::printf("from %s\n", report->input_path.c_str());
     std::printf("%zu points%s -> %zu vertices, %zu triangles (poisson %zu, trimmed %zu, cropped %zu) in %.1f s\n",
                 m.input_points, m.normals_estimated ? " (normals estimated)" : "", m.vertices, m.triangles,
                 m.poisson_vertices, m.trimmed_vertices, m.cropped_vertices, m.poisson_seconds);

@@ -23,6 +23,8 @@ void AddRecordCommand(CLI::App* app, CommandContext* context);
 void AddSessionCommand(CLI::App* app, CommandContext* context);
 void AddCalibrateCommand(CLI::App* app, CommandContext* context);
 void AddBenchCommand(CLI::App* app, CommandContext* context);
+// `bench poses-from-middlebury` under the `bench` subcommand (ui/cli/bench/poses_bench.cc).
+void AddPosesFromMiddleburyCommand(CLI::App* bench, CommandContext* context);
 void AddReplayCommand(CLI::App* app, CommandContext* context);
 void AddCaptureCommand(CLI::App* app, CommandContext* context);
 void AddResumeCommand(CLI::App* app, CommandContext* context);
@@ -30,6 +32,7 @@ void AddDemoCommand(CLI::App* app, CommandContext* context);
 void AddDenseCommand(CLI::App* app, CommandContext* context);
 void AddCleanCommand(CLI::App* app, CommandContext* context);
 void AddMeshCommand(CLI::App* app, CommandContext* context);
+void AddSegmentCommand(CLI::App* app, CommandContext* context);
 void AddHullCommand(CLI::App* app, CommandContext* context);
 void AddMeasureCommand(CLI::App* app, CommandContext* context);
 void AddExportCommand(CLI::App* app, CommandContext* context);
@@ -45,7 +48,7 @@ int RunCaptureScreens(CommandContext* context, const LiveCaptureOptions& run, Li
 int ResumeDemo(CommandContext* context, const std::string& session_dir, const SessionLoopOptions& session);
 
 // Takes SESSION/.lock for a command that writes into a session after the SfM
-// (dense, clean, mesh, hull, measure, export), for as long as the result is held:
+// (segment, dense, clean, mesh, hull, measure, export), for as long as the result is held:
 // kBusy naming the session and the holder while another viewsphere process
 // writes it (the command then touches nothing); a null lock when `dir` is not
 // a folder, so that the command reports that in its own words.

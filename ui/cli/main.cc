@@ -51,9 +51,11 @@ int main(int argc, char** argv) {
     AddSessionCommand(&app, &context);
     AddCalibrateCommand(&app, &context);
     AddBenchCommand(&app, &context);
+    AddPosesFromMiddleburyCommand(app.get_subcommand("bench"), &context);
     AddDenseCommand(&app, &context);
     AddCleanCommand(&app, &context);
     AddMeshCommand(&app, &context);
+    AddSegmentCommand(&app, &context);
     AddHullCommand(&app, &context);
     AddMeasureCommand(&app, &context);
     AddExportCommand(&app, &context);

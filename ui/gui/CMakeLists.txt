@@ -55,7 +55,8 @@ viewsphere_add_test(capture_app_test
 # The model screen driven by mouse and keys on a ground-truth session with a
 # labelled dense cloud: viewer, cleanup tools against the points they must
 # remove, undo/redo, `clean --edits` of the GUI's list, the two-point measure,
-# steps with Cancel.
+# steps with Cancel; on a plain-object session the shots view's strokes by
+# mouse (scribbles.json) and Segment with strokes through `viewsphere segment`.
 viewsphere_add_test(model_screen_test
   SOURCES model_screen_test.cc
   LIBS viewsphere_ui_gui viewsphere_fixtures_session Open3D::Open3D

@@ -92,6 +92,7 @@ Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const
                    {"height", view.height}}},
          {"buttons", buttons},
          {"layer", ModelLayerName(screen.layer())},
+         {"mode", screen.shots_view() ? "shots" : "model"},
          {"tool", ModelToolName(screen.tool())},
          {"points_drawn", screen.points_drawn()},
          {"message", screen.message()}};
@@ -108,6 +109,23 @@ Status WriteModelScreenshot(const std::string& path, const cv::Mat& image, const
     if (m.distance_mm) {
       j["measurement"]["distance_mm"] = *m.distance_mm;
       j["measurement"]["sigma_mm"] = m.sigma_mm;
+    }
+  }
+  if (screen.shots_view()) {
+    // The shots view: which shot, where its image lies in this picture, the strokes.
+    const std::string shot = screen.shot_name();
+    int on_shot = 0;
+    for (const Stroke& stroke : screen.strokes()) on_shot += stroke.image == shot;
+    j["shots"] = {{"shot", shot},
+                  {"index", screen.shot_index()},
+                  {"count", screen.shot_count()},
+                  {"strokes", screen.strokes().size()},
+                  {"strokes_on_shot", on_shot},
+                  {"mask_shown", !screen.shot_mask().empty()},
+                  {"pen", {{"label", StrokeLabelName(screen.pen_label())}, {"width_px", screen.pen_width_px()}}}};
+    if (!layout.shot_rect.isEmpty()) {
+      j["shots"]["image_rect"] = BoxJson(layout.shot_rect);
+      j["shots"]["image_size"] = {screen.shot_image().cols, screen.shot_image().rows};
     }
   }
   const StepProgress progress = screen.steps().progress();

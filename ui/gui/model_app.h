@@ -3,7 +3,8 @@
 // drags, scrolls, waits for the steps and screenshots (capture_app.h's script
 // format). Each screenshot has a JSON of what it shows: the view camera (so a
 // test can find a 3D point's pixel), the buttons, the tool, the cloud's point
-// count, the measurement, the step's progress.
+// count, the measurement, the step's progress; in the shots view the shown
+// shot, its image's rectangle in the picture and the strokes.
 #pragma once
 
 #include <memory>

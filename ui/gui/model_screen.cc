@@ -9,7 +9,9 @@
 #include <nlohmann/json.hpp>
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
+#include <opencv2/imgcodecs.hpp>
 
+#include "capture/durable_file.h"
 #include "capture/stats.h"
 #include "recon/cloud/cleanup.h"
 #include "recon/cloud/ply.h"
@@ -24,7 +26,13 @@ namespace fs = std::filesystem;
 
 constexpr double kClickSlopPx = 4.0;  // a press that moves less is a click, not a drag
 constexpr float kPanelWidth = 320.0f;
-
+// The shots view's colours: object strokes green, background red; the mask
+// tints the object blue and darkens the background.
+constexpr ImU32 kObjectStrokeColor = IM_COL32(40, 220, 70, 255);
+constexpr ImU32 kBackgroundStrokeColor = IM_COL32(235, 45, 45, 255);
+const cv::Scalar kMaskTintBgr(255, 150, 30);
+constexpr double kMaskTint = 0.35;       // share of the tint over the object
+constexpr double kBackgroundShade = 0.55;  // the background's brightness under a mask
 
 // The object frame the viewer orbits in: the session's volume, else the
 // cameras' centroid with world axes.
@@ -73,7 +81,29 @@ Status ModelScreenOptions::Check() const {
   if (!(still_after_s >= 0.0)) return Status(StatusCode::kInvalidArgument, "still_after_s must be >= 0");
   if (!(pick_radius_px > 0.0)) return Status(StatusCode::kInvalidArgument, "pick_radius_px must be > 0");
   if (!(orbit_deg_per_px > 0.0)) return Status(StatusCode::kInvalidArgument, "orbit_deg_per_px must be > 0");
+  if (!(pen_width_px > 0.0 && pen_width_px <= 1000.0))
+    return Status(StatusCode::kInvalidArgument, "pen_width_px must be in (0, 1000] (the strokes file's range)");
+  if (!(pen_step_px > 0.0)) return Status(StatusCode::kInvalidArgument, "pen_step_px must be > 0");
   return Status::Ok();
+}
+
+Eigen::AlignedBox2d FitImageRect(const Eigen::AlignedBox2d& area, cv::Size image_size) {
+  VS_CHECK(image_size.width > 0 && image_size.height > 0);
+  const double scale = std::min(area.sizes().x() / image_size.width, area.sizes().y() / image_size.height);
+  const Eigen::Vector2d half = 0.5 * scale * Eigen::Vector2d(image_size.width, image_size.height);
+  return Eigen::AlignedBox2d(area.center() - half, area.center() + half);
+}
+
+Eigen::Vector2d ShotPixelFromWindow(const Eigen::AlignedBox2d& rect, cv::Size image_size,
+                                    const Eigen::Vector2d& window) {
+  const Eigen::Vector2d size(image_size.width, image_size.height);
+  return (window - rect.min()).cwiseQuotient(rect.sizes()).cwiseProduct(size);
+}
+
+Eigen::Vector2d WindowFromShotPixel(const Eigen::AlignedBox2d& rect, cv::Size image_size,
+                                    const Eigen::Vector2d& pixel) {
+  const Eigen::Vector2d size(image_size.width, image_size.height);
+  return rect.min() + pixel.cwiseQuotient(size).cwiseProduct(rect.sizes());
 }
 
 ViewCamera OrbitView::Camera(int width, int height) const {
@@ -104,6 +134,7 @@ StatusOr<ModelLayers> LoadModelLayers(const std::string& session_dir) {
   }
   layers.model = std::move(loaded->model);
   layers.volume = loaded->volume;
+  layers.image_paths = std::move(loaded->image_paths);
   const fs::path session(session_dir);
   std::error_code ec;
   const fs::path fused = session / "dense/fused.ply";
@@ -112,11 +143,17 @@ StatusOr<ModelLayers> LoadModelLayers(const std::string& session_dir) {
     if (cloud.ok()) layers.fused = std::make_shared<open3d::geometry::PointCloud>(std::move(*cloud));
     else layers.notes.push_back("dense/fused.ply not shown: " + cloud.status().message());
   }
-  const fs::path mesh = session / "mesh/mesh.ply";
-  if (fs::is_regular_file(mesh, ec)) {
+  // The mesh layer: mesh/mesh.ply, else the hull's surface until `mesh` has run.
+  for (const char* rel : {"mesh/mesh.ply", "hull/hull.ply"}) {
+    const fs::path mesh = session / rel;
+    if (!fs::is_regular_file(mesh, ec)) continue;
     StatusOr<open3d::geometry::TriangleMesh> read = ReadMeshPly(mesh.string());
-    if (read.ok()) layers.mesh = std::make_shared<open3d::geometry::TriangleMesh>(std::move(*read));
-    else layers.notes.push_back("mesh/mesh.ply not shown: " + read.status().message());
+    if (read.ok()) {
+      layers.mesh = std::make_shared<open3d::geometry::TriangleMesh>(std::move(*read));
+      layers.mesh_source = rel;
+      break;
+    }
+    layers.notes.push_back(std::string(rel) + " not shown: " + read.status().message());
   }
   StatusOr<std::optional<ScaleEstimate>> scale = ReadMeasuredScale(session_dir);
   if (scale.ok()) layers.scale = *scale;
@@ -146,6 +183,7 @@ StatusOr<ModelLayers> LoadModelLayers(const std::string& session_dir) {
 ModelScreen::ModelScreen(ModelScreenOptions options, ImGuiLayer* layer, SceneRenderer* renderer)
     : options_(std::move(options)), imgui_(layer), renderer_(renderer) {
   steps_ = std::make_unique<StepRunner>(options_.viewsphere_binary);
+  pen_width_px_ = options_.pen_width_px;
 }
 
 ModelScreen::~ModelScreen() = default;
@@ -162,6 +200,7 @@ StatusOr<std::unique_ptr<ModelScreen>> ModelScreen::Open(const std::string& sess
   VS_RETURN_IF_ERROR(screen->Reload());
   screen->orbit_ = DefaultOrbitView(screen->layers_);
   screen->layer_ = screen->layers_.fused ? ModelLayer::kCleaned : ModelLayer::kSparse;
+  screen->LoadStrokes();
   return screen;
 }
 
@@ -214,6 +253,11 @@ Status ModelScreen::Reload() {
   plane_picks_.clear();
   measurement_ = Measurement();
   scene_dirty_ = true;
+  // The shots (their masks may be new): read again when next shown.
+  shot_ids_.clear();
+  for (const auto& [id, image] : layers_.model.images) shot_ids_.push_back(id);
+  shot_index_ = std::clamp(shot_index_, 0, std::max(0, static_cast<int>(shot_ids_.size()) - 1));
+  shot_loaded_ = false;
   return Status::Ok();
 }
 
@@ -411,7 +455,13 @@ Status ModelScreen::SaveEdits() {
 
 void ModelScreen::StartStep(const std::string& step) {
   std::vector<std::string> args = {step, layers_.session_dir};
-  if (step == "clean") {
+  if (step == "hull" || step == "photo-hull") {
+    // The photo hull carves the visual hull further by photo-consistency; with
+    // a dense cloud, plausible points fill its holes (dense/filled.ply).
+    args = {"hull", layers_.session_dir};
+    if (step == "photo-hull") args.push_back("--photo");
+    if (layers_.fused) args.push_back("--fill");
+  } else if (step == "clean") {
     // The editor's list, with the automatic cleanup when nothing was edited by hand.
     if (editor_ && editor_->Edits().empty()) {
       const std::string path = (fs::path(layers_.session_dir) / "dense/edits.json").string();
@@ -429,9 +479,21 @@ void ModelScreen::StartStep(const std::string& step) {
   } else if (step == "export") {
     args.push_back("--format");
     args.push_back("ply");
+  } else if (step == "segment-strokes") {
+    if (strokes_.empty()) {
+      message_ = "no strokes yet: in the shots view (5) drag over the object (left) and the background (right)";
+      return;
+    }
+    if (Status saved = SaveStrokes(); !saved.ok()) {
+      message_ = saved.message();
+      return;
+    }
+    args = {"segment", layers_.session_dir, "--scribbles", ScribblesPath()};
   }
   const Status started = steps_->Start(args);
-  message_ = started.ok() ? step + " started" : started.message();
+  message_ = started.ok() ? args.front() + (args.size() > 2 && args[2] == "--scribbles" ? " with strokes" : "") +
+                                " started"
+                          : started.message();
 }
 
 void ModelScreen::OnStepFinished() {
@@ -453,7 +515,7 @@ void ModelScreen::OnStepFinished() {
   orbit_ = view;
   layer_ = shown;
   if (progress.step == "dense") layer_ = ModelLayer::kDense;
-  if (progress.step == "mesh" && layers_.mesh) layer_ = ModelLayer::kMesh;
+  if ((progress.step == "mesh" || progress.step == "hull") && layers_.mesh) layer_ = ModelLayer::kMesh;
 }
 
 void ModelScreen::HandleViewport(const GuiInput& input, const Eigen::AlignedBox2d& viewport) {
@@ -620,15 +682,20 @@ void ModelScreen::DrawOverlays(const Eigen::AlignedBox2d& viewport) {
   }
 }
 
+bool ModelScreen::PanelButton(const std::string& label, bool enabled, bool half) {
+  // Half of the panel's content width, wherever the cursor is on the row.
+  const float content = ImGui::GetWindowContentRegionMax().x - ImGui::GetWindowContentRegionMin().x;
+  const float width = half ? 0.5f * (content - ImGui::GetStyle().ItemSpacing.x) : -1.0f;
+  if (!enabled) ImGui::BeginDisabled();
+  const bool pressed = ImGui::Button(label.c_str(), ImVec2(width, 0.0f));
+  if (!enabled) ImGui::EndDisabled();
+  layout_.buttons.emplace_back(label, LastItemBox());
+  return pressed && enabled;
+}
+
 void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
   layout_.buttons.clear();
-  auto button = [&](const std::string& label, bool enabled = true) {
-    if (!enabled) ImGui::BeginDisabled();
-    const bool pressed = ImGui::Button(label.c_str(), ImVec2(-1.0f, 0.0f));
-    if (!enabled) ImGui::EndDisabled();
-    layout_.buttons.emplace_back(label, LastItemBox());
-    return pressed && enabled;
-  };
+  auto button = [this](const std::string& label, bool enabled = true) { return PanelButton(label, enabled); };
   const bool busy = steps_->running();
   ImGui::Text("session %s", fs::path(layers_.session_dir).filename().c_str());
   ImGui::Separator();
@@ -644,14 +711,19 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
   for (size_t i = 0; i < std::size(layers); ++i) {
     const auto& l = layers[i];
     if (!l.available) ImGui::BeginDisabled();
-    if (ImGui::RadioButton(l.label, layer_ == l.layer)) {
+    if (ImGui::RadioButton(l.label, !shots_view_ && layer_ == l.layer)) {
       layer_ = l.layer;
+      shots_view_ = false;
       scene_dirty_ = true;
     }
     layout_.buttons.emplace_back(l.label, LastItemBox());
     if (!l.available) ImGui::EndDisabled();
     if (i % 2 == 0) ImGui::SameLine(140.0f);  // two to a row: the panel is narrow
   }
+  if (shot_ids_.empty()) ImGui::BeginDisabled();
+  if (ImGui::RadioButton("5 shots", shots_view_)) shots_view_ = true;
+  layout_.buttons.emplace_back("5 shots", LastItemBox());
+  if (shot_ids_.empty()) ImGui::EndDisabled();
   if (ImGui::Checkbox("cameras [c]", &show_cameras_)) scene_dirty_ = true;
   ImGui::Text("view along");
   ImGui::SameLine();
@@ -667,69 +739,74 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
   }
   ImGui::NewLine();
   ImGui::Separator();
-  ImGui::Text("tool: %s", ModelToolName(tool_));
-  const struct {
-    ModelTool tool;
-    const char* label;
-  } tools[] = {{ModelTool::kOrbit, "Orbit [o]"},        {ModelTool::kPlane, "Delete plane [p]"},
-               {ModelTool::kLassoDelete, "Lasso delete [l]"}, {ModelTool::kLassoKeep, "Lasso keep [k]"},
-               {ModelTool::kBox, "Delete box [b]"},     {ModelTool::kMeasure, "Measure [m]"}};
-  for (const auto& t : tools)
-    if (button(t.label)) tool_ = t.tool;
-  bool apply = input.keys.find('\r') != std::string::npos || input.keys.find('\n') != std::string::npos;
-  if (tool_ == ModelTool::kPlane) {
-    ImGui::DragFloat("distance", &plane_distance_, 0.001f * std::max(1e-6f, plane_distance_ * 50.0f), 0.0f, 1e6f,
-                     "%.4f");
-    ImGui::Checkbox("and everything below", &plane_below_);
-    if (button("Table plane [t]") || input.keys.find('t') != std::string::npos) {
-      DeletePlaneEdit table = TablePlane();
-      if (table.plane.head<3>().norm() < 1e-12) message_ = "no table plane known: pick three points on it";
-      else {
-        plane_ = table;
-        plane_picks_.clear();
-        message_ = "the table plane: Apply (Enter) removes it";
+  if (shots_view_) {
+    DrawShotsPanel();
+  } else {
+    ImGui::Text("tool: %s", ModelToolName(tool_));
+    const struct {
+      ModelTool tool;
+      const char* label;
+    } tools[] = {{ModelTool::kOrbit, "Orbit [o]"},        {ModelTool::kPlane, "Delete plane [p]"},
+                 {ModelTool::kLassoDelete, "Lasso delete [l]"}, {ModelTool::kLassoKeep, "Lasso keep [k]"},
+                 {ModelTool::kBox, "Delete box [b]"},     {ModelTool::kMeasure, "Measure [m]"}};
+    for (const auto& t : tools)
+      if (button(t.label)) tool_ = t.tool;
+    bool apply = input.keys.find('\r') != std::string::npos || input.keys.find('\n') != std::string::npos;
+    if (tool_ == ModelTool::kPlane) {
+      ImGui::DragFloat("distance", &plane_distance_, 0.001f * std::max(1e-6f, plane_distance_ * 50.0f), 0.0f, 1e6f,
+                       "%.4f");
+      ImGui::Checkbox("and everything below", &plane_below_);
+      if (button("Table plane [t]") || input.keys.find('t') != std::string::npos) {
+        DeletePlaneEdit table = TablePlane();
+        if (table.plane.head<3>().norm() < 1e-12) message_ = "no table plane known: pick three points on it";
+        else {
+          plane_ = table;
+          plane_picks_.clear();
+          message_ = "the table plane: Apply (Enter) removes it";
+        }
       }
+      if (plane_) {
+        plane_->distance = plane_distance_;
+        plane_->below = plane_below_;
+      }
+      apply |= button("Apply [Enter]", plane_.has_value());
+      if (apply && plane_) {
+        ApplyEdit(*plane_);
+        plane_.reset();
+        plane_picks_.clear();
+      }
+    } else if (tool_ == ModelTool::kBox) {
+      Eigen::Vector3f half = box_.half_size.cast<float>();
+      if (ImGui::DragFloat3("half size", half.data(), 0.002f * half.maxCoeff(), 1e-6f, 1e6f, "%.4f"))
+        box_.half_size = half.cast<double>().cwiseMax(1e-9);
+      if (input.keys.find('+') != std::string::npos) box_.half_size *= 1.15;
+      if (input.keys.find('-') != std::string::npos) box_.half_size /= 1.15;
+      ImGui::TextWrapped("drag the box with the mouse; + / - size it");
+      apply |= button("Delete box [Enter]");
+      if (apply) ApplyEdit(box_);
+    } else if (tool_ == ModelTool::kMeasure) {
+      ImGui::TextWrapped("click two points on the surface");
+      if (measurement_.picks.size() == 2) {
+        if (measurement_.distance_mm)
+          ImGui::Text("%.1f mm ± %.1f (%s)", *measurement_.distance_mm, measurement_.sigma_mm,
+                      layers_.scale->source.c_str());
+        else
+          ImGui::TextWrapped("%.4f model units: run Measure for a scale", measurement_.distance_units);
+      }
+    } else if (tool_ == ModelTool::kLassoDelete || tool_ == ModelTool::kLassoKeep) {
+      ImGui::TextWrapped(tool_ == ModelTool::kLassoKeep ? "draw around what to keep"
+                                                        : "draw around what to delete");
     }
-    if (plane_) {
-      plane_->distance = plane_distance_;
-      plane_->below = plane_below_;
+    const bool can_undo = editor_ && editor_->CanUndo(), can_redo = editor_ && editor_->CanRedo();
+    ImGui::BeginGroup();
+    bool undo = button("Undo [z]", can_undo) || (can_undo && input.keys.find('z') != std::string::npos);
+    bool redo = button("Redo [y]", can_redo) || (can_redo && input.keys.find('y') != std::string::npos);
+    ImGui::EndGroup();
+    if ((undo && editor_->Undo()) || (redo && editor_->Redo())) {
+      RefreshCleanedPoints();
+      message_ = std::string(undo ? "undone" : "redone") + "; " + std::to_string(editor_->num_points()) + " points";
+      scene_dirty_ = true;
     }
-    apply |= button("Apply [Enter]", plane_.has_value());
-    if (apply && plane_) {
-      ApplyEdit(*plane_);
-      plane_.reset();
-      plane_picks_.clear();
-    }
-  } else if (tool_ == ModelTool::kBox) {
-    Eigen::Vector3f half = box_.half_size.cast<float>();
-    if (ImGui::DragFloat3("half size", half.data(), 0.002f * half.maxCoeff(), 1e-6f, 1e6f, "%.4f"))
-      box_.half_size = half.cast<double>().cwiseMax(1e-9);
-    if (input.keys.find('+') != std::string::npos) box_.half_size *= 1.15;
-    if (input.keys.find('-') != std::string::npos) box_.half_size /= 1.15;
-    ImGui::TextWrapped("drag the box with the mouse; + / - size it");
-    apply |= button("Delete box [Enter]");
-    if (apply) ApplyEdit(box_);
-  } else if (tool_ == ModelTool::kMeasure) {
-    ImGui::TextWrapped("click two points on the surface");
-    if (measurement_.picks.size() == 2) {
-      if (measurement_.distance_mm)
-        ImGui::Text("%.1f mm ± %.1f (%s)", *measurement_.distance_mm, measurement_.sigma_mm,
-                    layers_.scale->source.c_str());
-      else
-        ImGui::TextWrapped("%.4f model units: run Measure for a scale", measurement_.distance_units);
-    }
-  } else if (tool_ == ModelTool::kLassoDelete || tool_ == ModelTool::kLassoKeep) {
-    ImGui::TextWrapped(tool_ == ModelTool::kLassoKeep ? "draw around what to keep" : "draw around what to delete");
-  }
-  const bool can_undo = editor_ && editor_->CanUndo(), can_redo = editor_ && editor_->CanRedo();
-  ImGui::BeginGroup();
-  bool undo = button("Undo [z]", can_undo) || (can_undo && input.keys.find('z') != std::string::npos);
-  bool redo = button("Redo [y]", can_redo) || (can_redo && input.keys.find('y') != std::string::npos);
-  ImGui::EndGroup();
-  if ((undo && editor_->Undo()) || (redo && editor_->Redo())) {
-    RefreshCleanedPoints();
-    message_ = std::string(undo ? "undone" : "redone") + "; " + std::to_string(editor_->num_points()) + " points";
-    scene_dirty_ = true;
   }
   if (editor_) ImGui::Text("cloud: %zu of %zu points, %zu edits", editor_->num_points(), editor_->num_input_points(),
                            editor_->applied().size());
@@ -739,13 +816,26 @@ void ModelScreen::DrawPanel(const GuiInput& input, bool* quit) {
                        layers_.dimensions_mm->x(), layers_.dimensions_mm->y(), layers_.dimensions_mm->z());
   ImGui::Separator();
   ImGui::Text("steps");
-  if (button("Dense", !busy)) StartStep("dense");
+  // Without texture: masks, then the shape from the silhouettes (docs/segment.md, docs/hull.md).
+  if (button("Segment", !busy)) StartStep("segment");
+  // The strokes of the shots view (Enter there); every shot's mask changes.
+  if (button("Segment with strokes", !busy && !strokes_.empty()) ||
+      (shots_view_ && !busy && !strokes_.empty() &&
+       (input.keys.find('\r') != std::string::npos || input.keys.find('\n') != std::string::npos)))
+    StartStep("segment-strokes");
+  // Two to a row where the labels are short.
+  if (PanelButton("Hull", !busy, true)) StartStep("hull");
+  ImGui::SameLine();
+  if (PanelButton("Photo hull", !busy, true)) StartStep("photo-hull");
+  if (PanelButton("Dense", !busy, true)) StartStep("dense");
+  ImGui::SameLine();
+  if (PanelButton("Mesh", !busy, true)) StartStep("mesh");
   if (button("Save edits + Clean [s]", !busy && editor_ != nullptr) ||
       (!busy && editor_ && input.keys.find('s') != std::string::npos))
     StartStep("clean");
-  if (button("Mesh", !busy)) StartStep("mesh");
-  if (button("Measure", !busy)) StartStep("measure");
-  if (button("Export PLY", !busy)) StartStep("export");
+  if (PanelButton("Measure", !busy, true)) StartStep("measure");
+  ImGui::SameLine();
+  if (PanelButton("Export PLY", !busy, true)) StartStep("export");
   const StepProgress progress = steps_->progress();
   if (progress.running) {
     ImGui::Text("%s: %.0f s", progress.step.c_str(), progress.elapsed_s);
@@ -772,6 +862,26 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
     OnStepFinished();
   }
   for (char c : input.keys) {
+    if (c == '5' && !shot_ids_.empty()) {
+      shots_view_ = !shots_view_;
+      continue;
+    }
+    if (shots_view_) {
+      // The shots view's keys; a layer's key leaves it for that layer.
+      switch (c) {
+        case '[': ShowShot(shot_index_ - 1); break;
+        case ']': ShowShot(shot_index_ + 1); break;
+        case 'o': pen_label_ = StrokeLabel::kObject; break;
+        case 'g': pen_label_ = StrokeLabel::kBackground; break;
+        case '+': pen_width_px_ = std::min(1000.0, pen_width_px_ + options_.pen_step_px); break;
+        case '-': pen_width_px_ = std::max(1.0, pen_width_px_ - options_.pen_step_px); break;
+        case 'z': UndoStroke(); break;
+        case 'c': show_cameras_ = !show_cameras_; scene_dirty_ = true; break;
+        case '1': case '2': case '3': case '4': shots_view_ = false; break;
+        default: break;
+      }
+      if (shots_view_) continue;
+    }
     switch (c) {
       case 'o': tool_ = ModelTool::kOrbit; break;
       case 'p': tool_ = ModelTool::kPlane; break;
@@ -797,30 +907,35 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
   if (layout_.view.width != static_cast<int>(viewport.sizes().x()) ||
       layout_.view.height != static_cast<int>(viewport.sizes().y()))
     layout_.view = orbit_.Camera(static_cast<int>(viewport.sizes().x()), static_cast<int>(viewport.sizes().y()));
-  HandleViewport(input, viewport);
-  layout_.view = orbit_.Camera(static_cast<int>(viewport.sizes().x()), static_cast<int>(viewport.sizes().y()));
-
-  const bool moving = still_s_ < options_.still_after_s;
-  if (scene_dirty_ || moving != scene_moving_) RebuildScene(moving);
-  SceneRenderOptions render;
-  render.msaa_samples = moving ? 1 : 4;
-  render.background = Eigen::Vector3f(0.12f, 0.12f, 0.14f);
-  // A still view of an unchanged scene is the picture already drawn: full
-  // detail costs nothing once the person stops moving.
-  const ViewCamera& v = layout_.view;
-  const bool same_picture = !view_image_.empty() && drawn_serial_ == scene_serial_ && drawn_view_.eye == v.eye &&
-                            drawn_view_.target == v.target && drawn_view_.up == v.up &&
-                            drawn_view_.width == v.width && drawn_view_.height == v.height &&
-                            drawn_msaa_ == render.msaa_samples;
-  if (!same_picture) {
-    StatusOr<cv::Mat> rendered = renderer_->Render(scene_, layout_.view, render);
-    VS_RETURN_IF_ERROR(rendered.status());
-    view_image_ = std::move(*rendered);
-    drawn_serial_ = scene_serial_;
-    drawn_view_ = layout_.view;
-    drawn_msaa_ = render.msaa_samples;
+  layout_.shot_rect = Eigen::AlignedBox2d();
+  bool same_picture = false;
+  if (shots_view_) {
+    LoadShot();
+    if (!shot_image_.empty()) layout_.shot_rect = FitImageRect(viewport, shot_image_.size());
+    HandleShots(input);
+  } else {
+    HandleViewport(input, viewport);
+    layout_.view = orbit_.Camera(static_cast<int>(viewport.sizes().x()), static_cast<int>(viewport.sizes().y()));
+    const bool moving = still_s_ < options_.still_after_s;
+    if (scene_dirty_ || moving != scene_moving_) RebuildScene(moving);
+    SceneRenderOptions render;
+    render.msaa_samples = moving ? 1 : 4;
+    render.background = Eigen::Vector3f(0.12f, 0.12f, 0.14f);
+    // A still view of an unchanged scene is the picture already drawn: full
+    // detail costs nothing once the person stops moving.
+    const ViewCamera& v = layout_.view;
+    same_picture = !view_image_.empty() && drawn_serial_ == scene_serial_ && drawn_view_.eye == v.eye &&
+                   drawn_view_.target == v.target && drawn_view_.up == v.up && drawn_view_.width == v.width &&
+                   drawn_view_.height == v.height && drawn_msaa_ == render.msaa_samples;
+    if (!same_picture) {
+      StatusOr<cv::Mat> rendered = renderer_->Render(scene_, layout_.view, render);
+      VS_RETURN_IF_ERROR(rendered.status());
+      view_image_ = std::move(*rendered);
+      drawn_serial_ = scene_serial_;
+      drawn_view_ = layout_.view;
+      drawn_msaa_ = render.msaa_samples;
+    }
   }
-  const cv::Mat* view_image = &view_image_;
 
   // The 3D view is drawn before the frame starts: the renderer binds a framebuffer of its own.
   VS_RETURN_IF_ERROR(imgui_->BeginFrame(width, height, input));
@@ -830,11 +945,17 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
   ImGui::Begin("model", nullptr,
                ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoBringToFrontOnFocus |
                    ImGuiWindowFlags_NoBackground);
-  ImDrawList* draw = ImGui::GetWindowDrawList();
-  ImTextureID view_texture = same_picture ? imgui_->Texture("model_view") : nullptr;
-  if (view_texture == nullptr) view_texture = imgui_->Texture("model_view", *view_image);
-  draw->AddImage(view_texture, ToIm(viewport.min()), ToIm(viewport.max()));
-  DrawOverlays(viewport);
+  // The viewport to its edges: the window's own clip rect leaves out half its padding.
+  ImGui::GetWindowDrawList()->PushClipRect(ToIm(viewport.min()), ToIm(viewport.max()), false);
+  if (shots_view_) {
+    DrawShot(viewport);
+  } else {
+    ImTextureID view_texture = same_picture ? imgui_->Texture("model_view") : nullptr;
+    if (view_texture == nullptr) view_texture = imgui_->Texture("model_view", view_image_);
+    ImGui::GetWindowDrawList()->AddImage(view_texture, ToIm(viewport.min()), ToIm(viewport.max()));
+    DrawOverlays(viewport);
+  }
+  ImGui::GetWindowDrawList()->PopClipRect();
   ImGui::SetCursorScreenPos(ImVec2(static_cast<float>(viewport.max().x() + 8), 8.0f));
   ImGui::BeginChild("model_panel", ImVec2(kPanelWidth - 16.0f, static_cast<float>(height - 16)), false);
   bool quit = false;
@@ -846,6 +967,233 @@ StatusOr<ModelScreen::Frame> ModelScreen::Draw(const GuiInput& input, int width,
   out.image = std::move(*image);
   out.quit = quit;
   return out;
+}
+
+std::string ModelScreen::shot_name() const {
+  if (shot_ids_.empty()) return "";
+  return layers_.model.images.at(shot_ids_[shot_index_]).name;
+}
+
+std::string ModelScreen::ScribblesPath() const {
+  return (fs::path(layers_.session_dir) / "masks" / "scribbles.json").string();
+}
+
+Status ModelScreen::SaveStrokes() {
+  const fs::path path = ScribblesPath();
+  std::error_code ec;
+  fs::create_directories(path.parent_path(), ec);
+  if (ec)
+    return Status(StatusCode::kIoError, "cannot create " + path.parent_path().string() + ": " + ec.message() +
+                                            "; check the session folder's permissions");
+  if (scribbles_unreadable_) {
+    // The file the screen could not read stays, aside: it may be worth mending by hand.
+    const fs::path aside = path.string() + ".unreadable";
+    fs::rename(path, aside, ec);
+    if (ec)
+      return Status(StatusCode::kIoError, "cannot move " + path.string() + " aside to " + aside.string() + ": " +
+                                              ec.message() + "; move it away by hand");
+    scribbles_unreadable_ = false;
+    strokes_note_ = path.string() + " did not parse: kept as " + aside.string();
+  }
+  return WriteFileDurably(path.string(), StrokesToJson(strokes_));
+}
+
+void ModelScreen::LoadStrokes() {
+  strokes_.clear();
+  const std::string path = ScribblesPath();
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return;
+  StatusOr<std::vector<Stroke>> read = ReadStrokes(path);
+  if (!read.ok()) {
+    scribbles_unreadable_ = true;
+    strokes_note_ = "strokes not loaded: " + read.status().message() + " (the first new stroke moves it aside)";
+    return;
+  }
+  // Strokes on shots the model no longer has, or outside them, stay (they are
+  // the person's), but Segment with strokes would refuse them: say so.
+  std::map<std::string, cv::Size> sizes;
+  for (const auto& [id, image] : layers_.model.images) {
+    const auto camera = layers_.model.cameras.find(image.camera_id);
+    if (camera != layers_.model.cameras.end())
+      sizes[image.name] = cv::Size(camera->second.intrinsics.width, camera->second.intrinsics.height);
+  }
+  if (Status checked = CheckStrokes(*read, sizes, path); !checked.ok())
+    strokes_note_ = checked.message() + " (Undo stroke [z] removes the newest strokes)";
+  strokes_ = std::move(*read);
+}
+
+void ModelScreen::ShowShot(int index) {
+  const int n = static_cast<int>(shot_ids_.size());
+  if (n == 0) return;
+  const int wrapped = ((index % n) + n) % n;
+  if (wrapped == shot_index_) return;
+  shot_index_ = wrapped;
+  shot_loaded_ = false;
+  drawing_.reset();  // a stroke belongs to the shot it was started on
+  drawing_button_ = -1;
+}
+
+// The shown shot's image and mask, and the picture drawn: the mask tints the
+// object and darkens the background, so both the shot and its mask are seen.
+void ModelScreen::LoadShot() {
+  if (shot_loaded_ || shot_ids_.empty()) return;
+  shot_loaded_ = true;
+  shot_uploaded_ = false;
+  shot_image_.release();
+  shot_mask_.release();
+  shot_picture_.release();
+  shot_note_.clear();
+  const image_id_t id = shot_ids_[shot_index_];
+  const std::string name = layers_.model.images.at(id).name;
+  const auto path = layers_.image_paths.find(id);
+  if (path == layers_.image_paths.end()) {
+    shot_note_ = "the file of shot " + name + " is not in the session: restore it to draw strokes on it";
+    return;
+  }
+  shot_image_ = cv::imread(path->second, cv::IMREAD_COLOR);
+  if (shot_image_.empty()) {
+    shot_note_ = path->second + " does not decode as an image: restore it to draw strokes on it";
+    return;
+  }
+  const fs::path mask_path = fs::path(layers_.session_dir) / "masks" / (name + ".png");
+  std::error_code ec;
+  if (fs::is_regular_file(mask_path, ec)) {
+    cv::Mat mask = cv::imread(mask_path.string(), cv::IMREAD_GRAYSCALE);
+    if (mask.empty())
+      shot_note_ = mask_path.string() + " does not decode: run Segment again";
+    else if (mask.size() != shot_image_.size())
+      shot_note_ = mask_path.string() + " is not the shot's size: run Segment again";
+    else
+      shot_mask_ = mask;
+  }
+  if (shot_mask_.empty()) {
+    shot_picture_ = shot_image_;
+    return;
+  }
+  cv::Mat tinted;
+  cv::addWeighted(shot_image_, 1.0 - kMaskTint, cv::Mat(shot_image_.size(), CV_8UC3, kMaskTintBgr), kMaskTint, 0.0,
+                  tinted);
+  shot_image_.convertTo(shot_picture_, CV_8UC3, kBackgroundShade);
+  tinted.copyTo(shot_picture_, shot_mask_ > 127);
+}
+
+void ModelScreen::HandleShots(const GuiInput& input) {
+  const Eigen::Vector2d mouse(input.mouse_x, input.mouse_y);
+  const Eigen::AlignedBox2d& rect = layout_.shot_rect;
+  const bool has_picture = !shot_image_.empty() && !rect.isEmpty();
+  // Inside the image: a stroke's points never leave it (CheckStrokes).
+  auto pixel_of = [&](const Eigen::Vector2d& window) {
+    const Eigen::Vector2d p = ShotPixelFromWindow(rect, shot_image_.size(), window);
+    return Eigen::Vector2d(std::clamp(p.x(), 0.0, std::nextafter(static_cast<double>(shot_image_.cols), 0.0)),
+                           std::clamp(p.y(), 0.0, std::nextafter(static_cast<double>(shot_image_.rows), 0.0)));
+  };
+  for (int b = 0; b < 3; ++b) {
+    const bool down = input.mouse_down[b];
+    const bool pressed = down && !was_down_[b];
+    const bool released = !down && was_down_[b];
+    // Left: the pen's label (object unless g chose background); right: background.
+    if (pressed && b < 2 && !drawing_ && has_picture && rect.contains(mouse)) {
+      Stroke stroke;
+      stroke.image = shot_name();
+      stroke.label = b == 1 ? StrokeLabel::kBackground : pen_label_;
+      stroke.width_px = pen_width_px_;
+      drawing_ = stroke;
+      drawing_button_ = b;
+    }
+    if (drawing_ && b == drawing_button_ && (down || released)) {
+      const Eigen::Vector2d p = pixel_of(mouse);
+      if (drawing_->points.empty() || p != drawing_->points.back()) drawing_->points.push_back(p);
+    }
+    if (released && drawing_ && b == drawing_button_) {
+      strokes_.push_back(std::move(*drawing_));
+      drawing_.reset();
+      drawing_button_ = -1;
+      const Stroke& stroke = strokes_.back();
+      const Status saved = SaveStrokes();
+      message_ = std::string(StrokeLabelName(stroke.label)) + " stroke " + std::to_string(strokes_.size()) + " on " +
+                 stroke.image + " (" + Fixed(stroke.width_px, 0) + " px, " + std::to_string(stroke.points.size()) +
+                 " points)" + (saved.ok() ? "" : "; not saved: " + saved.message());
+    }
+    was_down_[b] = down;
+  }
+  last_mouse_ = mouse;
+}
+
+void ModelScreen::UndoStroke() {
+  if (strokes_.empty()) {
+    message_ = "no stroke to undo";
+    return;
+  }
+  const Stroke removed = strokes_.back();
+  strokes_.pop_back();
+  const Status saved = SaveStrokes();
+  message_ = std::string("removed the ") + StrokeLabelName(removed.label) + " stroke on " + removed.image + "; " +
+             std::to_string(strokes_.size()) + " left" + (saved.ok() ? "" : "; not saved: " + saved.message());
+}
+
+void ModelScreen::DrawShot(const Eigen::AlignedBox2d& viewport) {
+  ImDrawList* draw = ImGui::GetWindowDrawList();
+  draw->AddRectFilled(ToIm(viewport.min()), ToIm(viewport.max()), IM_COL32(30, 30, 34, 255));
+  const Eigen::AlignedBox2d& rect = layout_.shot_rect;
+  const std::string name = shot_name();
+  if (!shot_picture_.empty() && !rect.isEmpty()) {
+    // The picture changes with the shot and its mask only: uploaded then.
+    ImTextureID texture = shot_uploaded_ ? imgui_->Texture("shot_view") : nullptr;
+    if (texture == nullptr) {
+      texture = imgui_->Texture("shot_view", shot_picture_);
+      shot_uploaded_ = true;
+    }
+    draw->AddImage(texture, ToIm(rect.min()), ToIm(rect.max()));
+    const cv::Size size = shot_image_.size();
+    const double scale = rect.sizes().x() / size.width;
+    // A stroke as the rasterizer paints it: a polyline of the pen's width with round ends.
+    auto draw_stroke = [&](const Stroke& stroke) {
+      const ImU32 color = stroke.label == StrokeLabel::kObject ? kObjectStrokeColor : kBackgroundStrokeColor;
+      const float radius = static_cast<float>(0.5 * stroke.width_px * scale);
+      std::vector<ImVec2> points;
+      for (const Eigen::Vector2d& p : stroke.points) points.push_back(ToIm(WindowFromShotPixel(rect, size, p)));
+      if (points.size() > 1)
+        draw->AddPolyline(points.data(), static_cast<int>(points.size()), color, ImDrawFlags_None, 2.0f * radius);
+      for (const ImVec2& p : points) draw->AddCircleFilled(p, radius, color);
+    };
+    draw->PushClipRect(ToIm(rect.min()), ToIm(rect.max()), true);
+    for (const Stroke& stroke : strokes_)
+      if (stroke.image == name) draw_stroke(stroke);
+    if (drawing_) draw_stroke(*drawing_);
+    // The pen under the cursor, its width and label.
+    if (rect.contains(last_mouse_))
+      draw->AddCircle(ToIm(last_mouse_), static_cast<float>(0.5 * pen_width_px_ * scale),
+                      pen_label_ == StrokeLabel::kObject ? kObjectStrokeColor : kBackgroundStrokeColor, 0, 1.5f);
+    draw->PopClipRect();
+  }
+  const std::string title = "shot " + std::to_string(shot_index_ + 1) + "/" + std::to_string(shot_ids_.size()) +
+                            "  " + name + (shot_mask_.empty() ? "  (no mask yet)" : "  mask: masks/" + name + ".png");
+  const Eigen::Vector2d at = viewport.min() + Eigen::Vector2d(10, 8);
+  draw->AddText(ToIm(at + Eigen::Vector2d(1, 1)), IM_COL32(0, 0, 0, 255), title.c_str());
+  draw->AddText(ToIm(at), IM_COL32(255, 255, 255, 255), title.c_str());
+  if (!shot_note_.empty())
+    draw->AddText(ToIm(at + Eigen::Vector2d(0, 20)), IM_COL32(255, 170, 40, 255), shot_note_.c_str());
+}
+
+void ModelScreen::DrawShotsPanel() {
+  ImGui::Text("shot %d of %d: %s", shot_index_ + 1, shot_count(), shot_name().c_str());
+  if (PanelButton("Previous shot [", true, true)) ShowShot(shot_index_ - 1);
+  ImGui::SameLine();
+  if (PanelButton("Next shot ]", true, true)) ShowShot(shot_index_ + 1);
+  ImGui::TextWrapped("drag on the shot: left = %s, right = background", StrokeLabelName(pen_label_));
+  if (ImGui::RadioButton("object [o]", pen_label_ == StrokeLabel::kObject)) pen_label_ = StrokeLabel::kObject;
+  layout_.buttons.emplace_back("object [o]", LastItemBox());
+  ImGui::SameLine(140.0f);
+  if (ImGui::RadioButton("background [g]", pen_label_ == StrokeLabel::kBackground))
+    pen_label_ = StrokeLabel::kBackground;
+  layout_.buttons.emplace_back("background [g]", LastItemBox());
+  ImGui::Text("pen %.0f px [+/-]", pen_width_px_);
+  int on_shot = 0;
+  for (const Stroke& stroke : strokes_) on_shot += stroke.image == shot_name();
+  ImGui::Text("strokes: %zu (%d on this shot)", strokes_.size(), on_shot);
+  if (PanelButton("Undo stroke [z]", !strokes_.empty())) UndoStroke();
+  ImGui::TextWrapped("saved to masks/scribbles.json; Segment with strokes (Enter) segments every shot");
+  if (!strokes_note_.empty()) ImGui::TextWrapped("note: %s", strokes_note_.c_str());
 }
 
 }  // namespace viewsphere

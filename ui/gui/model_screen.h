@@ -7,9 +7,13 @@
 // --edits` replays; the two-point measure in mm from measure.json's scale;
 // and the steps (dense, clean, mesh, measure, export) run as `viewsphere`
 // subprocesses with progress and Cancel while the screen stays responsive.
+// The shots view (key 5) shows one registered shot with its mask and takes
+// the co-segmentation's strokes by mouse (SESSION/masks/scribbles.json, the
+// file `viewsphere segment --scribbles` reads).
 #pragma once
 
 #include <array>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -22,6 +26,7 @@
 #include "capture/status.h"
 #include "recon/cloud/edits.h"
 #include "recon/measure/scale.h"
+#include "recon/segment/strokes.h"
 #include "recon/sfm/colmap_model.h"
 #include "recon/sfm/object_volume.h"
 #include "ui/gui/imgui_layer.h"
@@ -42,7 +47,9 @@ struct ModelLayers {
   SparseModel model;                      // SESSION/model
   std::optional<ObjectVolume> volume;     // SESSION/model/object.json
   std::shared_ptr<const open3d::geometry::PointCloud> fused;    // dense/fused.ply (the edits' input)
-  std::shared_ptr<const open3d::geometry::TriangleMesh> mesh;   // mesh/mesh.ply
+  std::shared_ptr<const open3d::geometry::TriangleMesh> mesh;   // mesh/mesh.ply, else hull/hull.ply
+  std::string mesh_source;                // which of the two ("" = none)
+  std::map<image_id_t, std::string> image_paths;  // every registered shot's file (the shots view)
   std::optional<ScaleEstimate> scale;     // measure.json's scale
   // measure.json's dimensions (width, depth, height), mm, when measured with a scale.
   std::optional<Eigen::Vector3d> dimensions_mm;
@@ -74,6 +81,10 @@ struct ModelScreenOptions {
   // The `viewsphere` executable that runs the steps ("" = this process's own
   // executable, /proc/self/exe).
   std::string viewsphere_binary;
+  // The shots view's pen: its width at the start (image pixels, strokes.h's
+  // default) and what + / - change it by.
+  double pen_width_px = 9.0;
+  double pen_step_px = 2.0;
   Status Check() const;
 };
 
@@ -96,7 +107,20 @@ struct ModelScreenLayout {
   Eigen::AlignedBox2d viewport;  // the 3D view
   ViewCamera view;               // how it was drawn (pixels relative to viewport.min())
   std::vector<std::pair<std::string, Eigen::AlignedBox2d>> buttons;  // label -> box
+  // The shots view: where the shot's image was drawn (aspect kept, centred in
+  // the viewport); empty outside the shots view or without a picture.
+  Eigen::AlignedBox2d shot_rect;
 };
+
+// The shots view's mapping between window positions and a shot's pixels
+// (COLMAP's convention: pixel (c, r) covers [c, c + 1) x [r, r + 1)) for an
+// image of `image_size` drawn into `rect`.
+Eigen::Vector2d ShotPixelFromWindow(const Eigen::AlignedBox2d& rect, cv::Size image_size,
+                                    const Eigen::Vector2d& window);
+Eigen::Vector2d WindowFromShotPixel(const Eigen::AlignedBox2d& rect, cv::Size image_size,
+                                    const Eigen::Vector2d& pixel);
+// The largest box of `image_size`'s aspect centred in `area`.
+Eigen::AlignedBox2d FitImageRect(const Eigen::AlignedBox2d& area, cv::Size image_size);
 
 // A two-point measurement.
 struct Measurement {
@@ -140,6 +164,26 @@ class ModelScreen {
   // What the screen last said (an error, a step's end), for scripts and tests.
   const std::string& message() const { return message_; }
 
+  // The shots view (key 5, or the "5 shots" button): one registered shot at a
+  // time, in the model's image order ([ and ] step through them).
+  bool shots_view() const { return shots_view_; }
+  int shot_count() const { return static_cast<int>(shot_ids_.size()); }
+  int shot_index() const { return shot_index_; }
+  // The shown shot's model image name ("" without registered shots).
+  std::string shot_name() const;
+  // Its picture as read and its mask (SESSION/masks/<name>.png) as shown;
+  // empty when not loaded yet, or for the mask when there is none.
+  const cv::Mat& shot_image() const { return shot_image_; }
+  const cv::Mat& shot_mask() const { return shot_mask_; }
+  // Every stroke drawn (all shots, oldest first) and the pen.
+  const std::vector<Stroke>& strokes() const { return strokes_; }
+  StrokeLabel pen_label() const { return pen_label_; }
+  double pen_width_px() const { return pen_width_px_; }
+  // SESSION/masks/scribbles.json: written after every stroke and undo, read
+  // when the screen opens.
+  std::string ScribblesPath() const;
+  Status SaveStrokes();
+
  private:
   ModelScreen(ModelScreenOptions options, ImGuiLayer* layer, SceneRenderer* renderer);
   Status Reload();
@@ -157,6 +201,20 @@ class ModelScreen {
   void StartStep(const std::string& step);
   void OnStepFinished();
   DeletePlaneEdit TablePlane() const;
+  // The shots view: the strokes file read at Open (a damaged one is noted and
+  // kept aside when the first stroke is saved over it), the shown shot's
+  // image and mask read when it changes, its picture (the mask blended in),
+  // the mouse turned into strokes, the overlays drawn.
+  void LoadStrokes();
+  void ShowShot(int index);
+  void LoadShot();
+  void HandleShots(const GuiInput& input);
+  void DrawShot(const Eigen::AlignedBox2d& viewport);
+  void DrawShotsPanel();
+  // An ImGui button across the panel (or half of it, two to a row: the
+  // panel must hold every step and Cancel), recorded in the layout.
+  bool PanelButton(const std::string& label, bool enabled = true, bool half = false);
+  void UndoStroke();
 
   ModelScreenOptions options_;
   ImGuiLayer* imgui_;
@@ -204,6 +262,22 @@ class ModelScreen {
     std::string label;
   };
   std::optional<ObjectBox> object_box_;
+  // The shots view.
+  bool shots_view_ = false;
+  std::vector<image_id_t> shot_ids_;  // registered shots, model image order
+  int shot_index_ = 0;
+  bool shot_loaded_ = false;          // shot_image_ / shot_mask_ / shot_picture_ are the shown shot's
+  cv::Mat shot_image_, shot_mask_;
+  cv::Mat shot_picture_;              // what is drawn: the image with the mask blended in
+  bool shot_uploaded_ = false;        // shot_picture_ is in the texture
+  std::string shot_note_;             // why the picture or mask is missing
+  std::vector<Stroke> strokes_;
+  std::optional<Stroke> drawing_;     // the stroke under the mouse
+  int drawing_button_ = -1;
+  StrokeLabel pen_label_ = StrokeLabel::kObject;
+  double pen_width_px_ = 9.0;
+  bool scribbles_unreadable_ = false;  // the file at Open did not parse: kept aside before the first save
+  std::string strokes_note_;           // what was wrong with the strokes file at Open
   std::unique_ptr<StepRunner> steps_;
   int steps_seen_ = 0;  // finished steps already reloaded
   std::string message_;

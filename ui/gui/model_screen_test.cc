@@ -3,7 +3,10 @@
 // the viewer (layers, orbit, zoom, level of detail while moving), the cleanup
 // tools against the points they must remove, undo / redo, the GUI's edit list
 // replayed by `viewsphere clean --edits`, the two-point measure against the
-// true distance, and the steps with progress and Cancel.
+// true distance, and the steps with progress and Cancel. On a rendered
+// session of the plain object: the shots view (the shot fitted, strokes by
+// mouse on its pixels, scribbles.json) and Segment with strokes through the
+// real `viewsphere segment`.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,12 +19,18 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <open3d/geometry/PointCloud.h>
 
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud/ply.h"
 #include "recon/cloud/test_util.h"
+#include "recon/segment/mask_iou.h"
+#include "recon/segment/strokes.h"
+#include "recon/segment/test_util.h"
+#include "recon/sfm/session_model.h"
 #include "tests/e2e_util.h"
+#include "ui/gui/model_app.h"
 #include "ui/gui/model_screen.h"
 #include "ui/gui/test_util.h"
 
@@ -510,6 +519,380 @@ TEST_F(ModelScreenTest, WithoutADisplayOrAModelTheGuiRefusesClearly) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("the model screen waits for idle, steps or any"), std::string::npos)
       << viewsphere_test::Describe(r);
+}
+
+// The shots view on a rendered session of the plain object (flat colour, no
+// dense cloud), its true masks kept by the test: 18 shots of 320x240, drawn
+// into the 960x720 viewport at 3 window pixels per image pixel.
+class ShotsViewTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string((fs::temp_directory_path() / ("vs_shots_view_" + std::to_string(::getpid()))).string());
+    fs::remove_all(*root_);
+    StatusOr<segment_test::TruthMasks> truth =
+        segment_test::MakePlainSession(*root_ + "/session", SmallSessionOptions(320, 240, 300.0, 12, 6, 1500));
+    ASSERT_TRUE(truth.ok()) << truth.status().ToString();
+    truth_ = new segment_test::TruthMasks(std::move(*truth));
+    StatusOr<std::unique_ptr<HeadlessGui>> gui = MakeHeadlessGui();
+    ASSERT_TRUE(gui.ok()) << gui.status().ToString();
+    gui_ = gui->release();
+  }
+  static void TearDownTestSuite() {
+    delete gui_;
+    fs::remove_all(*root_);
+    delete root_;
+    delete truth_;
+  }
+  void SetUp() override {
+    dir_ = *root_ + "/" + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    fs::remove_all(dir_);
+    fs::copy(*root_ + "/session", dir_, fs::copy_options::recursive);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::unique_ptr<ModelScreen> Open() {
+    ModelScreenOptions options;
+    options.viewsphere_binary = viewsphere_test::ViewsphereArgv({}).front();
+    StatusOr<std::unique_ptr<ModelScreen>> screen =
+        ModelScreen::Open(dir_, options, gui_->layer.get(), gui_->renderer.get());
+    EXPECT_TRUE(screen.ok()) << screen.status().ToString();
+    if (!screen.ok()) return nullptr;
+    Draw(screen->get(), Hover(Eigen::Vector2d(-1, -1)));
+    return std::move(*screen);
+  }
+  static GuiInput Hover(const Eigen::Vector2d& p) {
+    GuiInput input;
+    input.mouse_x = static_cast<float>(p.x());
+    input.mouse_y = static_cast<float>(p.y());
+    return input;
+  }
+  static cv::Mat Draw(ModelScreen* screen, const GuiInput& input) {
+    StatusOr<ModelScreen::Frame> frame = screen->Draw(input, 1280, 720);
+    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+    return frame.ok() ? frame->image : cv::Mat();
+  }
+  static cv::Mat Keys(ModelScreen* screen, const std::string& keys) {
+    GuiInput input = Hover(Eigen::Vector2d(-1, -1));
+    input.keys = keys;
+    return Draw(screen, input);
+  }
+  static void Drag(ModelScreen* screen, const std::vector<Eigen::Vector2d>& path, int button) {
+    Draw(screen, Hover(path.front()));
+    for (const Eigen::Vector2d& p : path) {
+      GuiInput input = Hover(p);
+      input.mouse_down[button] = true;
+      Draw(screen, input);
+    }
+    Draw(screen, Hover(path.back()));
+  }
+  static void ClickButton(ModelScreen* screen, const std::string& label) {
+    for (const auto& [name, box] : screen->layout().buttons)
+      if (name == label) return Drag(screen, {box.center()}, 0);
+    ADD_FAILURE() << "no button " << label;
+  }
+  // Where the test expects the shot: the viewport (1280 - 320 panel = 960 by
+  // 720) holds a 320x240 shot exactly at 3x.
+  static Eigen::AlignedBox2d ExpectedRect() {
+    return Eigen::AlignedBox2d(Eigen::Vector2d(0, 0), Eigen::Vector2d(960, 720));
+  }
+  // The window positions a person's drag along `stroke` passes (every 4
+  // image pixels along each segment).
+  static std::vector<Eigen::Vector2d> DragPath(const Stroke& stroke) {
+    const Eigen::AlignedBox2d rect = ExpectedRect();
+    std::vector<Eigen::Vector2d> window;
+    auto add = [&](const Eigen::Vector2d& pixel) { window.push_back(rect.min() + 3.0 * pixel); };
+    add(stroke.points.front());
+    for (size_t k = 1; k < stroke.points.size(); ++k) {
+      const Eigen::Vector2d a = stroke.points[k - 1], b = stroke.points[k];
+      const int steps = std::max(1, static_cast<int>(std::ceil((b - a).norm() / 4.0)));
+      for (int i = 1; i <= steps; ++i) add(a + (b - a) * (static_cast<double>(i) / steps));
+    }
+    return window;
+  }
+  struct Drawn {
+    std::vector<Stroke> intended;                      // image pixels, what the test meant
+    std::vector<std::vector<Eigen::Vector2d>> window;  // the drag of each
+  };
+  // On the shown shot (index `shot`): the strokes StrokesFromMask makes from
+  // its true mask, dragged with the mouse: object strokes with the left
+  // button at pen 7 ("-" once from 9), background strokes at pen 9 ("+"),
+  // alternately with the right button and with "g" and the left button.
+  Drawn DrawStrokesOnShot(ModelScreen* screen, int shot) {
+    Drawn drawn;
+    drawn.intended = segment_test::StrokesFromMask(truth_->masks[shot], truth_->names[shot], 11);
+    Keys(screen, "-");
+    EXPECT_DOUBLE_EQ(screen->pen_width_px(), 7.0);
+    bool background_right = true;
+    bool pen_is_object = true;
+    for (const Stroke& stroke : drawn.intended) {
+      if (stroke.label == StrokeLabel::kBackground && screen->pen_width_px() != 9.0) Keys(screen, "+");
+      drawn.window.push_back(DragPath(stroke));
+      int button = 0;
+      if (stroke.label == StrokeLabel::kObject && !pen_is_object) {
+        Keys(screen, "o");
+        pen_is_object = true;
+      } else if (stroke.label == StrokeLabel::kBackground) {
+        if (background_right) {
+          button = 1;
+        } else if (pen_is_object) {
+          Keys(screen, "g");
+          pen_is_object = false;
+        }
+        background_right = !background_right;
+      }
+      Drag(screen, drawn.window.back(), button);
+    }
+    return drawn;
+  }
+
+  static std::string* root_;
+  static segment_test::TruthMasks* truth_;
+  static HeadlessGui* gui_;
+  std::string dir_;
+};
+std::string* ShotsViewTest::root_ = nullptr;
+segment_test::TruthMasks* ShotsViewTest::truth_ = nullptr;
+HeadlessGui* ShotsViewTest::gui_ = nullptr;
+
+TEST_F(ShotsViewTest, TheShotIsDrawnFittedAndStrokesLandOnThePixelsUnderTheCursor) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  const int n = static_cast<int>(truth_->names.size());
+  ASSERT_EQ(n, 18);
+  EXPECT_FALSE(screen->shots_view());
+  cv::Mat frame = Keys(screen.get(), "5");
+  ASSERT_TRUE(screen->shots_view());
+  EXPECT_EQ(screen->shot_count(), n);
+  EXPECT_EQ(screen->shot_name(), truth_->names[0]);
+  EXPECT_TRUE(screen->shot_mask().empty());  // no masks yet
+  // Fitted with its aspect kept, centred: here the whole viewport at 3x.
+  const Eigen::AlignedBox2d rect = screen->layout().shot_rect;
+  EXPECT_LT((rect.min() - ExpectedRect().min()).norm(), 1e-9);
+  EXPECT_LT((rect.max() - ExpectedRect().max()).norm(), 1e-9);
+  // ... and what is drawn there is the shot: the drawn rectangle scaled back
+  // to 320x240 matches the shot's file, and matches it worse shifted by one
+  // image pixel.
+  StatusOr<std::string> shot_path = ResolveSessionImage(dir_, truth_->names[0]);
+  ASSERT_TRUE(shot_path.ok()) << shot_path.status().ToString();
+  const cv::Mat shot = cv::imread(*shot_path, cv::IMREAD_COLOR);
+  ASSERT_EQ(shot.size(), cv::Size(320, 240));
+  cv::Mat drawn;
+  cv::resize(frame(cv::Rect(0, 0, 960, 720)), drawn, shot.size(), 0, 0, cv::INTER_AREA);
+  const cv::Rect inner(0, 24, 319, 216);  // below the title text; room for the shift
+  const double error = cv::mean(cv::abs(drawn(inner) - shot(inner)))[0];
+  const double shifted = cv::mean(cv::abs(drawn(inner) - shot(inner + cv::Point(1, 0))))[0];
+  RecordProperty("drawn_vs_shot_mean_abs", std::to_string(error));
+  RecordProperty("drawn_vs_shifted_shot_mean_abs", std::to_string(shifted));
+  EXPECT_LT(error, 4.0);
+  EXPECT_GT(shifted, 1.5 * error) << error;
+
+  // [ and ] step through the shots, wrapping around.
+  Keys(screen.get(), "]]]");
+  EXPECT_EQ(screen->shot_index(), 3);
+  Keys(screen.get(), "[[[[");
+  EXPECT_EQ(screen->shot_index(), n - 1);
+  EXPECT_EQ(screen->shot_name(), truth_->names[n - 1]);
+  Keys(screen.get(), "]");
+  EXPECT_EQ(screen->shot_index(), 0);
+  Keys(screen.get(), "]]]");
+  ASSERT_EQ(screen->shot_name(), truth_->names[3]);
+
+  const Drawn strokes = DrawStrokesOnShot(screen.get(), 3);
+  const size_t count = strokes.intended.size();
+  ASSERT_GE(count, 5u);
+  ASSERT_EQ(screen->strokes().size(), count) << screen->message();
+  size_t frames = 0;
+  for (const auto& w : strokes.window) frames += w.size();
+  RecordProperty("drag_frames", std::to_string(frames));
+  // The file holds each stroke with its label and width, at the image pixels
+  // under the cursor of every frame of its drag.
+  StatusOr<std::vector<Stroke>> saved = ReadStrokes(dir_ + "/masks/scribbles.json");
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->size(), count);
+  int object = 0, background = 0;
+  for (size_t i = 0; i < count; ++i) {
+    const Stroke& s = (*saved)[i];
+    EXPECT_EQ(s.image, truth_->names[3]);
+    EXPECT_EQ(s.label, strokes.intended[i].label) << "stroke " << i;
+    EXPECT_DOUBLE_EQ(s.width_px, s.label == StrokeLabel::kObject ? 7.0 : 9.0) << "stroke " << i;
+    (s.label == StrokeLabel::kObject ? object : background)++;
+    ASSERT_EQ(s.points.size(), strokes.window[i].size()) << "stroke " << i;
+    for (size_t k = 0; k < s.points.size(); ++k) {
+      const Eigen::Vector2d under_cursor = (strokes.window[i][k] - ExpectedRect().min()) / 3.0;
+      EXPECT_LT((s.points[k] - under_cursor).norm(), 1.0) << "stroke " << i << " point " << k;
+    }
+  }
+  EXPECT_GE(object, 3);
+  EXPECT_GE(background, 2);
+  // Drawn in image pixels: green over an object stroke's middle, red over a background one's.
+  frame = Keys(screen.get(), "");
+  for (size_t i = 0; i < count; ++i) {
+    const Eigen::Vector2d middle = strokes.window[i][strokes.window[i].size() / 2];
+    const cv::Vec3b bgr = frame.at<cv::Vec3b>(static_cast<int>(middle.y()), static_cast<int>(middle.x()));
+    if ((*saved)[i].label == StrokeLabel::kObject) {
+      EXPECT_TRUE(bgr[1] > 180 && bgr[2] < 100) << "stroke " << i << " " << bgr;
+    } else {
+      EXPECT_TRUE(bgr[2] > 180 && bgr[1] < 100) << "stroke " << i << " " << bgr;
+    }
+  }
+
+  // z removes the newest stroke, from the screen and the file.
+  Keys(screen.get(), "z");
+  ASSERT_EQ(screen->strokes().size(), count - 1);
+  StatusOr<std::vector<Stroke>> after_undo = ReadStrokes(dir_ + "/masks/scribbles.json");
+  ASSERT_TRUE(after_undo.ok()) << after_undo.status().ToString();
+  ASSERT_EQ(after_undo->size(), count - 1);
+  for (size_t i = 0; i + 1 < count; ++i) EXPECT_EQ((*after_undo)[i].points, (*saved)[i].points) << "stroke " << i;
+  // The file round-trips: what ReadStrokes makes of it writes the same text.
+  EXPECT_EQ(StrokesToJson(*after_undo), viewsphere_test::ReadText(dir_ + "/masks/scribbles.json"));
+  // A layer's key leaves the shots view; the strokes survive a restart.
+  Keys(screen.get(), "1");
+  EXPECT_FALSE(screen->shots_view());
+  screen.reset();
+  std::unique_ptr<ModelScreen> reopened = Open();
+  ASSERT_TRUE(reopened);
+  ASSERT_EQ(reopened->strokes().size(), count - 1);
+  for (size_t i = 0; i + 1 < count; ++i) {
+    EXPECT_EQ(reopened->strokes()[i].points, (*saved)[i].points) << "stroke " << i;
+    EXPECT_EQ(reopened->strokes()[i].label, (*saved)[i].label) << "stroke " << i;
+  }
+}
+
+TEST_F(ShotsViewTest, SegmentWithStrokesRunsTheStepAndEveryShotShowsItsNewMask) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  Keys(screen.get(), "5]]]");
+  ASSERT_EQ(screen->shot_index(), 3);
+  const std::string stroked = truth_->names[3];
+  DrawStrokesOnShot(screen.get(), 3);
+  const std::vector<Stroke> strokes = screen->strokes();
+  ASSERT_GE(strokes.size(), 5u);
+
+  ClickButton(screen.get(), "Segment with strokes");
+  ASSERT_TRUE(screen->steps().running() || screen->steps().progress().finished == 1) << screen->message();
+  // The panel holds every button, Cancel included, inside the window.
+  Keys(screen.get(), "");
+  for (const auto& [label, box] : screen->layout().buttons) EXPECT_LE(box.max().y(), 720.0) << label;
+  const Status outcome = const_cast<StepRunner&>(screen->steps()).Wait();
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  Keys(screen.get(), "");
+  EXPECT_NE(screen->message().find("segment done"), std::string::npos) << screen->message();
+  EXPECT_EQ(nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/masks/segment.json"))["method"],
+            "co-segmentation");
+
+  // Every registered shot has its mask; the stroked pixels of the stroked shot
+  // have the strokes' labels (they are hard constraints), and the masks are
+  // the object's (the strokes on one shot segment them all).
+  double iou_sum = 0.0;
+  for (size_t v = 0; v < truth_->names.size(); ++v) {
+    const cv::Mat mask = cv::imread(dir_ + "/masks/" + truth_->names[v] + ".png", cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(mask.empty()) << truth_->names[v];
+    iou_sum += MaskIou(mask, truth_->masks[v]);
+  }
+  EXPECT_GE(iou_sum / truth_->names.size(), 0.9);
+  const cv::Mat mask = cv::imread(dir_ + "/masks/" + stroked + ".png", cv::IMREAD_GRAYSCALE);
+  const cv::Mat labels = RasterizeStrokes(strokes, stroked, mask.size());
+  ASSERT_GT(cv::countNonZero(labels == kStrokeObject), 500);
+  ASSERT_GT(cv::countNonZero(labels == kStrokeBackground), 500);
+  const cv::Mat object_stroked = labels == kStrokeObject, background_stroked = labels == kStrokeBackground;
+  const cv::Mat not_object = mask != 255, not_background = mask != 0;
+  cv::Mat wrong_object, wrong_background;
+  cv::bitwise_and(object_stroked, not_object, wrong_object);
+  cv::bitwise_and(background_stroked, not_background, wrong_background);
+  EXPECT_EQ(cv::countNonZero(wrong_object), 0);
+  EXPECT_EQ(cv::countNonZero(wrong_background), 0);
+
+  // The overlays reloaded: the shown shot's mask, and every other shot's as it is stepped to.
+  for (int i = 0; i < screen->shot_count(); ++i) {
+    const std::string name = screen->shot_name();
+    const cv::Mat file = cv::imread(dir_ + "/masks/" + name + ".png", cv::IMREAD_GRAYSCALE);
+    ASSERT_EQ(screen->shot_mask().size(), file.size()) << name;
+    EXPECT_EQ(cv::countNonZero(screen->shot_mask() != file), 0) << name;
+    Keys(screen.get(), "]");
+  }
+  // The mask is seen on the picture: the background drawn darker than the shot.
+  ASSERT_EQ(screen->shot_name(), stroked);
+  const cv::Mat frame = Keys(screen.get(), "");
+  StatusOr<std::string> shot_path = ResolveSessionImage(dir_, stroked);
+  ASSERT_TRUE(shot_path.ok());
+  const cv::Mat shot = cv::imread(*shot_path, cv::IMREAD_COLOR);
+  cv::Mat drawn;
+  cv::resize(frame(cv::Rect(0, 0, 960, 720)), drawn, shot.size(), 0, 0, cv::INTER_AREA);
+  cv::Mat far_background;
+  cv::erode(mask == 0, far_background, cv::Mat(), cv::Point(-1, -1), 4);
+  const cv::Mat unstroked = labels == kStrokeNone;
+  cv::bitwise_and(far_background, unstroked, far_background);
+  far_background(cv::Rect(0, 0, 320, 24)) = 0;  // the title
+  ASSERT_GT(cv::countNonZero(far_background), 1000);
+  cv::Mat drawn_grey, shot_grey;
+  cv::cvtColor(drawn, drawn_grey, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(shot, shot_grey, cv::COLOR_BGR2GRAY);
+  EXPECT_LT(cv::mean(drawn_grey, far_background)[0], 0.7 * cv::mean(shot_grey, far_background)[0]);
+
+  // The screenshot's JSON records the view, the shot, its rectangle, the strokes.
+  ASSERT_TRUE(WriteModelScreenshot(dir_ + "/shots_view.png", frame, *screen, false).ok());
+  const nlohmann::json j = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/shots_view.json"));
+  EXPECT_EQ(j["mode"], "shots");
+  EXPECT_EQ(j["shots"]["shot"], stroked);
+  EXPECT_EQ(j["shots"]["index"], 3);
+  EXPECT_EQ(j["shots"]["count"], 18);
+  EXPECT_EQ(j["shots"]["strokes"].get<size_t>(), strokes.size());
+  EXPECT_EQ(j["shots"]["strokes_on_shot"].get<size_t>(), strokes.size());
+  EXPECT_EQ(j["shots"]["mask_shown"], true);
+  EXPECT_EQ(j["shots"]["image_rect"], nlohmann::json({0.0, 0.0, 960.0, 720.0}));
+}
+
+// A strokes file the screen cannot read is said, and kept aside (not
+// overwritten) when the first new stroke is saved.
+TEST_F(ShotsViewTest, ADamagedStrokesFileIsKeptAsideNotOverwritten) {
+  fs::create_directories(dir_ + "/masks");
+  const std::string damaged = R"({"strokes": [{"image": "0001.jpg", "label": "objekt", "points": [[1, 1]]}]})";
+  viewsphere_test::WriteBytes(dir_ + "/masks/scribbles.json", damaged);
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  EXPECT_TRUE(screen->strokes().empty());
+  Keys(screen.get(), "5");
+  // A click is a dot of the pen's width at the pixel under the cursor.
+  Drag(screen.get(), {Eigen::Vector2d(300.0, 150.0)}, 1);
+  ASSERT_EQ(screen->strokes().size(), 1u) << screen->message();
+  EXPECT_EQ(viewsphere_test::ReadText(dir_ + "/masks/scribbles.json.unreadable"), damaged);
+  StatusOr<std::vector<Stroke>> saved = ReadStrokes(dir_ + "/masks/scribbles.json");
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->size(), 1u);
+  EXPECT_EQ((*saved)[0].label, StrokeLabel::kBackground);
+  ASSERT_EQ((*saved)[0].points.size(), 1u);
+  EXPECT_LT(((*saved)[0].points[0] - Eigen::Vector2d(100.0, 50.0)).norm(), 1e-4);
+  EXPECT_EQ((*saved)[0].image, truth_->names[0]);
+}
+
+// `viewsphere gui --offscreen --script`: the shots view by keys and a right
+// drag, and the screenshot's JSON of it.
+TEST_F(ShotsViewTest, TheGuiCommandsScriptDrawsAStrokeInTheShotsView) {
+  const std::string script = dir_ + "/script.json";
+  viewsphere_test::WriteBytes(script, R"({"steps": [
+    {"key": "5"}, {"key": "]"}, {"key": "+"},
+    {"drag": [[30, 30], [90, 30], [150, 60]], "button": "right"},
+    {"screenshot": "shots.png"}
+  ]})");
+  const viewsphere_test::RunResult r = viewsphere_test::RunViewsphere(
+      {"gui", "--session", dir_, "--offscreen", "--script", script, "--screenshots", dir_ + "/shots"},
+      viewsphere_test::WithTimeout(120));
+  ASSERT_EQ(r.exit_code, 0) << viewsphere_test::Describe(r);
+  const nlohmann::json j = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/shots/shots.json"));
+  EXPECT_EQ(j["mode"], "shots");
+  EXPECT_EQ(j["shots"]["shot"], truth_->names[1]);
+  EXPECT_EQ(j["shots"]["index"], 1);
+  EXPECT_EQ(j["shots"]["strokes"], 1);
+  EXPECT_EQ(j["shots"]["mask_shown"], false);
+  EXPECT_EQ(j["shots"]["pen"]["width_px"], 11.0);
+  EXPECT_EQ(j["shots"]["image_rect"], nlohmann::json({0.0, 0.0, 960.0, 720.0}));
+  StatusOr<std::vector<Stroke>> saved = ReadStrokes(dir_ + "/masks/scribbles.json");
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->size(), 1u);
+  EXPECT_EQ((*saved)[0].label, StrokeLabel::kBackground);
+  EXPECT_EQ((*saved)[0].width_px, 11.0);
+  ASSERT_EQ((*saved)[0].points.size(), 3u);
+  EXPECT_LT(((*saved)[0].points[2] - Eigen::Vector2d(50.0, 20.0)).norm(), 1e-4);
 }
 
 TEST(StepRunnerTest, ProgressLinesGiveTheFraction) {

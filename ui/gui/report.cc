@@ -223,7 +223,11 @@ StatusOr<ReportResult> WriteSessionReport(const std::string& session_dir, const 
     for (const auto& [name, id] : id_by_name) capture_order.push_back(id);  // images no shot names
     const ReconstructionView view = MakeReconstructionView(model->model, capture_order);
     GuidanceState state;
-    result.coverage = Analyze(view, options.guidance, &state);
+    // The session's own rule: silhouette coverage when it was captured with it.
+    GuidanceOptions guidance = options.guidance;
+    const nlohmann::json app = snapshot.header.options.value("app", nlohmann::json::object());
+    if (app.is_object() && app.value("silhouettes", false)) guidance.UseSilhouettes();
+    result.coverage = Analyze(view, guidance, &state);
     result.has_coverage = result.coverage.has_frame;
     if (!result.has_coverage) notes.push_back("no coverage yet: " + result.coverage.frame_status.message());
 

@@ -60,40 +60,6 @@ StatusOr<GaugeToWorld> AlignGauge(const SparseModel& model, const std::map<std::
   return out;
 }
 
-nlohmann::json PoseJson(int id, const Rigid3d& pose) {
-  return {{"shot", id},
-          {"rotation_wxyz", {pose.rotation.w(), pose.rotation.x(), pose.rotation.y(), pose.rotation.z()}},
-          {"translation", {pose.translation.x(), pose.translation.y(), pose.translation.z()}}};
-}
-
-// DIR/demo_poses.jsonl: the true pose of every demo shot (the simulation's
-// ground truth, for resume and the benchmark). One fsynced line per shot.
-std::map<int, Rigid3d> ReadPoses(const std::string& path) {
-  std::map<int, Rigid3d> poses;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    try {
-      const nlohmann::json j = nlohmann::json::parse(line);
-      const auto& q = j.at("rotation_wxyz");
-      const auto& t = j.at("translation");
-      poses[j.at("shot").get<int>()] =
-          Rigid3d(Eigen::Quaterniond(q.at(0).get<double>(), q.at(1).get<double>(), q.at(2).get<double>(), q.at(3).get<double>()),
-                  Eigen::Vector3d(t.at(0).get<double>(), t.at(1).get<double>(), t.at(2).get<double>()));
-    } catch (const std::exception&) {
-      break;  // a torn last line: that shot's save never finished
-    }
-  }
-  return poses;
-}
-
-Status AppendPose(const std::string& path, int id, const Rigid3d& pose) {
-  std::ofstream out(path, std::ios::app);
-  out << PoseJson(id, pose).dump() << "\n";
-  out.flush();
-  if (!out) return Status(StatusCode::kIoError, path + ": cannot append the shot's true pose (disk full?)");
-  return Status::Ok();
-}
 
 }  // namespace
 
@@ -141,7 +107,7 @@ StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir,
   } else {
     SessionHeader header;
     header.camera.uri = std::string("synthetic:") +
-                        (options.scene.object == SyntheticSceneOptions::Object::kWeakTop ? "weak-top" : "textured") +
+                        std::string(SyntheticObjectName(options.scene.object)) +
                         "?seed=" + std::to_string(options.scene.seed);
     header.camera.backend = "synthetic";
     header.camera.model = "simulated operator";
@@ -150,18 +116,19 @@ StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir,
                        {{"command", "demo"},
                         {"seed", options.scene.seed},
                         {"person_seed", options.person.seed},
-                        {"object", options.scene.object == SyntheticSceneOptions::Object::kWeakTop ? "weak-top" : "textured"},
+                        {"object", SyntheticObjectName(options.scene.object)},
                         {"guided", options.guided},
                         {"max_shots", options.max_shots},
                         {"width", options.width},
                         {"height", options.height},
-                        {"focal_px", options.focal_px}}}};
+                        {"focal_px", options.focal_px},
+                        {"silhouettes", session_options.loop.guidance.UsesSilhouettes()}}}};
     auto created = SessionStore::Create(session_dir, header, store_options);
     if (!created.ok()) return created.status();
     store = std::move(*created);
   }
   const std::string poses_path = (fs::path(session_dir) / "demo_poses.jsonl").string();
-  std::map<int, Rigid3d> poses = ReadPoses(poses_path);
+  std::map<int, Rigid3d> poses = ReadDemoPoses(poses_path);
 
   SessionLoopOptions loop_options = session_options;
   if (!options.guided) loop_options.loop.guidance.examination.reject_off_hint = false;  // the ring ignores hints
@@ -269,7 +236,7 @@ StatusOr<OperatorRunResult> RunSimulatedOperator(const std::string& session_dir,
     input.subject_distance_m = (CameraCenter(shot.cam_from_world) - center).norm();
     ShotRecord saved;
     if (status = store->AddShot(input, &saved); !status.ok()) break;
-    if (status = AppendPose(poses_path, saved.id, shot.cam_from_world); !status.ok()) break;
+    if (status = AppendDemoPose(poses_path, saved.id, shot.cam_from_world); !status.ok()) break;
     truth_by_name[session.NameOf(saved)] = shot.cam_from_world;
     here = CameraCenter(shot.cam_from_world);
     const int registered_before = loop.NumRegistered();

@@ -85,7 +85,7 @@ std::string DescribeHint(const Hint& hint) {
 
 std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& options) {
   if (!report.has_frame) return "coverage: no object frame yet (" + report.frame_status.message() + ")";
-  int reachable = 0, covered = 0;
+  int reachable = 0, covered = 0, silhouette_only = 0;
   std::string bars;
   for (const FaceCertainty& face : report.faces) {
     if (!face.reachable) {
@@ -94,11 +94,17 @@ std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& op
     }
     ++reachable;
     covered += face.certainty >= options.certain_threshold ? 1 : 0;
-    // One glyph per face: . under a third, o under the threshold, # covered.
-    bars += face.certainty >= options.certain_threshold ? '#' : (face.certainty >= options.certain_threshold / 3 ? 'o' : '.');
+    // One glyph per face: . under a third, o under the threshold, # covered,
+    // s covered by the silhouettes only (SfM has too few points there).
+    const bool is_covered = face.certainty >= options.certain_threshold;
+    const bool by_silhouettes = is_covered && face.point_certainty < options.certain_threshold &&
+                                face.silhouette_certainty > face.point_certainty;
+    silhouette_only += by_silhouettes ? 1 : 0;
+    bars += by_silhouettes ? 's' : is_covered ? '#' : (face.certainty >= options.certain_threshold / 3 ? 'o' : '.');
   }
-  return "coverage: " + std::to_string(covered) + "/" + std::to_string(reachable) + " reachable faces covered [" +
-         bars + "], ring " + (report.ring.complete ? "closed" : "open (widest gap " + Fixed(report.ring.max_gap_deg, 0) + "°)");
+  return "coverage: " + std::to_string(covered) + "/" + std::to_string(reachable) + " reachable faces covered" +
+         (silhouette_only > 0 ? " (" + std::to_string(silhouette_only) + " by the silhouettes only)" : std::string()) +
+         " [" + bars + "], ring " + (report.ring.complete ? "closed" : "open (widest gap " + Fixed(report.ring.max_gap_deg, 0) + "°)");
 }
 
 Status SessionLoopOptions::Check() const {
@@ -112,6 +118,7 @@ Status SessionLoopOptions::Check() const {
                   "--global-ba-every must be >= 0 (registrations between global bundle adjustments; 0 = never)");
   if (loop.max_match_partners < 1)
     return Status(StatusCode::kInvalidArgument, "--max-partners must be >= 1 (shots each new shot is matched with)");
+  VS_RETURN_IF_ERROR(CheckPosesUnit(poses_unit));
   return loop.guidance.Check();
 }
 
@@ -121,6 +128,7 @@ CaptureLoopOptions SessionLoop::LoopOptions(const SessionHeader& header) const {
   loop_options.sfm.colmap.timeout = std::chrono::milliseconds(static_cast<int64_t>(options_.colmap_timeout_s * 1000.0));
   if (!loop_options.sfm.known_intrinsics && header.intrinsics && Trusted(*header.intrinsics))
     loop_options.sfm.known_intrinsics = header.intrinsics;
+  if (options_.known_poses) loop_options.sfm.known_poses = options_.known_poses->by_name;
   return loop_options;
 }
 
@@ -141,6 +149,16 @@ Status SessionLoop::Start(const SessionHeader& header) {
   if (Status check = loop_options.Check(); !check.ok())
     return Status(check.code(), session_dir_ + ": the capture loop cannot start: " + check.message());
   std::error_code ec;
+  if (options_.known_poses && !fs::exists(fs::path(session_dir_) / "poses" / "poses.json", ec)) {
+    // The session keeps its own copy: resume needs nothing outside it.
+    Status copied = WriteSessionPoses(session_dir_, *options_.known_poses, options_.poses_unit);
+    if (!copied.ok())
+      return Status(copied.code(), session_dir_ + ": cannot keep the known poses in the session: " + copied.message());
+    if (!options_.json)
+      Print("known poses: " + std::to_string(options_.known_poses->by_name.size()) + " cameras from " +
+            options_.known_poses->source_dir + " kept in " + (fs::path(session_dir_) / "poses").string() +
+            (options_.poses_unit.empty() ? " (unit unknown)" : " (1 unit = 1 " + options_.poses_unit + ")"));
+  }
   fs::remove_all(loop_options.sfm.workspace_dir, ec);
   if (ec)
     return Status(StatusCode::kIoError, loop_options.sfm.workspace_dir + ": cannot clear the old SfM workspace: " +
@@ -320,6 +338,7 @@ Status SessionLoop::Finish(SessionStore* store) {
     nlohmann::json summary = {{"shots", loop_->NumShots() + unreadable_},
                               {"registered", loop_->NumRegistered()},
                               {"complete", loop_->Complete()},
+                              {"silhouette_only_faces", report.verdict.silhouette_only_faces},
                               {"model", loop_->NumRegistered() >= 2 ? nlohmann::json(EscapeNonUtf8(model_dir)) : nlohmann::json(nullptr)}};
     if (!finished.ok()) summary["error"] = finished.ToString();
     if (loop_->NumRegistered() >= 2) {
@@ -342,6 +361,7 @@ Status SessionLoop::Finish(SessionStore* store) {
     Print(std::to_string(loop_->NumRegistered()) + " of " + std::to_string(loop_->NumShots() + unreadable_) +
           " shots registered; " +
           (loop_->Complete() ? "the object is completely covered" : report.verdict.message));
+    if (loop_->Complete() && !report.verdict.silhouette_only_faces.empty()) Print(report.verdict.message);
     if (finished.ok()) Print("model: " + model_dir);
     if (loop_->NumRegistered() >= 2) {
       // What the model rests on: a low reprojection error alone does not show a wrong model.

@@ -13,6 +13,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,7 @@
 
 #include "capture/session_store.h"
 #include "guidance/capture_loop.h"
+#include "recon/sfm/known_poses.h"
 
 namespace viewsphere {
 
@@ -32,6 +34,13 @@ struct SessionLoopOptions {
   // Folder holding the replayed originals: the loop reads them there (no
   // JPEG re-encoding) and names the images as the input files. Empty: live.
   std::string originals_dir;
+  // Shots with known cameras (replay --poses): the engine places them at their
+  // poses (IncrementalSfmOptions::known_poses); Start copies them into
+  // SESSION/poses/ with `poses_unit` unless the session has that copy already
+  // (resume reads them from there).
+  std::optional<KnownPoses> known_poses;
+  // "m", "mm" or "" (unknown): what one unit of the known poses is.
+  std::string poses_unit;
   // Seconds colmap may run (the final bundle adjustment) before it is stopped.
   double colmap_timeout_s = 600.0;
   // The runner counts whole milliseconds: a shorter timeout would be none.

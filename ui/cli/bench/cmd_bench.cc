@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <unistd.h>
 
 #include "capture/stats.h"
@@ -22,14 +23,12 @@ struct BenchGuidanceArgs {
 };
 
 int RunBenchGuidance(BenchGuidanceArgs args) {
-  if (args.object == "weak-top") {
-    args.options.object = SyntheticSceneOptions::Object::kWeakTop;
-  } else if (args.object == "textured") {
-    args.options.object = SyntheticSceneOptions::Object::kTextured;
-  } else {
+  std::optional<SyntheticSceneOptions::Object> object = ParseSyntheticObject(args.object);
+  if (!object) {
     return ReportError(Status(StatusCode::kInvalidArgument,
-                              "bench guidance: unknown --object '" + args.object + "'; use weak-top or textured"));
+                              "bench guidance: unknown --object '" + args.object + "'; use weak-top, textured or plain"));
   }
+  args.options.object = *object;
   auto progress = [&args](const std::string& line) {
     if (!args.quiet) std::fprintf(stderr, "%s\n", line.c_str());
   };
@@ -54,8 +53,12 @@ struct BenchOperatorArgs {
 // baseline, for `runs` seeds: shots to completeness, share registered,
 // failures by triage class, per-shot latency.
 int RunBenchOperator(BenchOperatorArgs args) {
-  args.run.scene.object =
-      args.object == "weak-top" ? SyntheticSceneOptions::Object::kWeakTop : SyntheticSceneOptions::Object::kTextured;
+  std::optional<SyntheticSceneOptions::Object> object = ParseSyntheticObject(args.object);
+  if (!object) {
+    return ReportError(Status(StatusCode::kInvalidArgument,
+                              "bench operator: unknown --object '" + args.object + "'; use textured, weak-top or plain"));
+  }
+  args.run.scene.object = *object;
   std::string scratch = "/tmp/bench_operator_XXXXXX";
   if (::mkdtemp(scratch.data()) == nullptr)
     return ReportError(Status(StatusCode::kIoError, "bench operator: cannot create a folder under /tmp"));
@@ -151,7 +154,7 @@ void AddBenchCommand(CLI::App* app, CommandContext* context) {
   oper->add_option("--runs", op->runs, "seeded runs per strategy")->capture_default_str();
   oper->add_option("--seed", op->run.scene.seed, "world seed of the first run")->capture_default_str();
   oper->add_option("--max-shots", op->run.max_shots, "shot budget per run")->capture_default_str();
-  oper->add_option("--object", op->object, "textured or weak-top")->capture_default_str();
+  oper->add_option("--object", op->object, "textured, weak-top or plain")->capture_default_str();
   oper->add_flag("--no-ring{false}", op->ring, "guided runs only");
   oper->add_option("--live-pose-retries", op->run.live_pose_retries,
                    "moves back on a \"would not register\" before shooting anyway (0 = no live pose use)")

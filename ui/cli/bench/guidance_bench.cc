@@ -345,7 +345,7 @@ nlohmann::json GuidanceBenchJson(const GuidanceBenchResult& result) {
   j["runs"] = result.options.runs;
   j["seed"] = result.options.seed;
   j["max_shots"] = result.options.max_shots;
-  j["object"] = result.options.object == SyntheticSceneOptions::Object::kWeakTop ? "weak-top" : "textured";
+  j["object"] = SyntheticObjectName(result.options.object);
   j["guided"] = FiguresJson(result.guided);
   j["ring"] = FiguresJson(result.ring);
   j["random_walk"] = FiguresJson(result.random_walk);
@@ -358,7 +358,7 @@ std::string GuidanceBenchText(const GuidanceBenchResult& result) {
   char line[256];
   std::snprintf(line, sizeof(line), "guidance benchmark: %d runs from seed %llu, %s object, at most %d shots each (%.1f s)\n",
                 result.options.runs, static_cast<unsigned long long>(result.options.seed),
-                result.options.object == SyntheticSceneOptions::Object::kWeakTop ? "weak-top" : "textured",
+                SyntheticObjectName(result.options.object),
                 result.options.max_shots, result.seconds);
   text += line;
   const std::pair<const char*, const StrategyFigures*> strategies[] = {
