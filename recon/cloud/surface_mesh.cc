@@ -10,15 +10,14 @@
 #include <numeric>
 #include <queue>
 
-#include <open3d/core/Tensor.h>
 #include <open3d/geometry/KDTreeFlann.h>
 #include <open3d/geometry/KDTreeSearchParam.h>
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
-#include <open3d/t/geometry/RaycastingScene.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "recon/cloud/ply.h"
+#include "recon/cloud/raycaster.h"
 #include "recon/sfm/session_model.h"
 #include "recon/sfm/camera.h"
 
@@ -271,32 +270,13 @@ Status ColorMeshFromViews(TriangleMesh* mesh, const std::vector<ColorView>& view
   if (!candidates.empty()) {
     const Eigen::Vector3d extent = mesh->GetMaxBound() - mesh->GetMinBound();
     const double offset = 1e-3 * extent.norm();
-    std::vector<float> vertex_data;
-    vertex_data.reserve(n * 3);
-    for (const Eigen::Vector3d& x : mesh->vertices_) {
-      for (int k = 0; k < 3; ++k) vertex_data.push_back(static_cast<float>(x[k]));
-    }
-    std::vector<uint32_t> triangle_data;
-    triangle_data.reserve(mesh->triangles_.size() * 3);
-    for (const Eigen::Vector3i& t : mesh->triangles_) {
-      for (int k = 0; k < 3; ++k) triangle_data.push_back(static_cast<uint32_t>(t[k]));
-    }
-    namespace core = open3d::core;
-    const core::Tensor vertices(vertex_data, {static_cast<int64_t>(n), 3}, core::Float32);
-    const core::Tensor triangles(triangle_data, {static_cast<int64_t>(mesh->triangles_.size()), 3}, core::UInt32);
-    open3d::t::geometry::RaycastingScene scene(options.threads);
-    scene.AddTriangles(vertices, triangles);
-    std::vector<float> ray_data;
-    ray_data.reserve(candidates.size() * 6);
-    for (const Candidate& c : candidates) {
+    StatusOr<std::unique_ptr<MeshRaycaster>> raycaster = MeshRaycaster::Create(mesh->vertices_, mesh->triangles_);
+    VS_RETURN_IF_ERROR(raycaster.status());
+    for (size_t k = 0; k < candidates.size(); ++k) {
+      const Candidate& c = candidates[k];
       const Eigen::Vector3d origin = mesh->vertices_[c.vertex] + offset * mesh->vertex_normals_[c.vertex];
-      const Eigen::Vector3d direction = centers[c.view] - origin;  // t = 1 at the camera
-      for (int k = 0; k < 3; ++k) ray_data.push_back(static_cast<float>(origin[k]));
-      for (int k = 0; k < 3; ++k) ray_data.push_back(static_cast<float>(direction[k]));
+      visible[k] = (*raycaster)->Occluded(origin, centers[c.view] - origin) ? 0 : 1;  // t = 1 at the camera
     }
-    const core::Tensor rays(ray_data, {static_cast<int64_t>(candidates.size()), 6}, core::Float32);
-    const std::vector<float> t_hit = scene.CastRays(rays, options.threads).at("t_hit").ToFlatVector<float>();
-    for (size_t k = 0; k < candidates.size(); ++k) visible[k] = !(t_hit[k] < 1.0f);
   }
 
   // The best `color_views` visible candidates of each vertex (candidates are in descending cos per vertex).
