@@ -150,8 +150,7 @@ CompletenessVerdict JudgeCompleteness(const std::vector<FaceCertainty>& faces, c
     }
     ++reachable;
     if (face.certainty >= options.certain_threshold) {
-      if (face.point_certainty < options.certain_threshold && face.silhouette_certainty > face.point_certainty)
-        verdict.silhouette_only_faces.push_back(face.face);
+      if (CoveredBySilhouettesOnly(face, options.certain_threshold)) verdict.silhouette_only_faces.push_back(face.face);
       continue;
     }
     const int attempts = face.face < static_cast<int>(face_attempts.size()) ? face_attempts[static_cast<size_t>(face.face)] : 0;

@@ -112,6 +112,13 @@ struct FaceCertainty {
   double silhouette_certainty = 0.0;
 };
 
+// Whether `face` reaches `threshold` only thanks to the silhouettes (its
+// points alone leave it below): the faces SfM could not confirm.
+inline bool CoveredBySilhouettesOnly(const FaceCertainty& face, double threshold) {
+  return face.certainty >= threshold && face.point_certainty < threshold &&
+         face.silhouette_certainty > face.point_certainty;
+}
+
 // Certainty of every face (index = face index) of `icosahedron` in `frame`.
 std::vector<FaceCertainty> ComputeFaceCertainty(const ReconstructionView& view, const ObjectFrame& frame,
                                                 const Icosahedron& icosahedron, const CertaintyOptions& options);

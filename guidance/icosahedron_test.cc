@@ -220,7 +220,9 @@ TEST(CertaintyTest, SilhouettesCoverWhatTheViewsSeeWherePointsAreMissing) {
     EXPECT_EQ(p.silhouette_certainty, 0.0) << f;
     EXPECT_EQ(s.point_certainty, 0.0) << f;
     EXPECT_DOUBLE_EQ(s.certainty, s.silhouette_certainty) << f;
-    if (s.reachable) EXPECT_GE(s.certainty, 0.6) << ico.FaceName(f) << " is seen by the shots";
+    if (s.reachable) {
+      EXPECT_GE(s.certainty, 0.6) << ico.FaceName(f) << " is seen by the shots";
+    }
   }
   // The verdict: complete, and every reachable face is named as covered by the silhouettes only.
   HintOptions hints;
@@ -237,8 +239,11 @@ TEST(CertaintyTest, SilhouettesCoverWhatTheViewsSeeWherePointsAreMissing) {
   const std::vector<Rigid3d> all = Cameras(scene.shots);
   const ReconstructionView ring = MakeView({all.begin(), all.begin() + 12}, scene.points, scene.gauge);
   for (const FaceCertainty& face : ComputeFaceCertainty(ring, frame, ico, options)) {
-    if (ico.face(face.face).band == FaceBand::kTop) EXPECT_LT(face.certainty, 0.6) << ico.FaceName(face.face);
-    if (ico.face(face.face).band == FaceBand::kBand) EXPECT_GE(face.certainty, 0.6) << ico.FaceName(face.face);
+    if (ico.face(face.face).band == FaceBand::kTop) {
+      EXPECT_LT(face.certainty, 0.6) << ico.FaceName(face.face);
+    } else if (ico.face(face.face).band == FaceBand::kBand) {
+      EXPECT_GE(face.certainty, 0.6) << ico.FaceName(face.face);
+    }
   }
   // Cameras that look away from the object observe nothing of it.
   ReconstructionView away = view;

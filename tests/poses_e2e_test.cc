@@ -28,6 +28,7 @@
 #include "fixtures/renderer.h"
 #include "fixtures/synthetic_world.h"
 #include "recon/sfm/colmap_model.h"
+#include "recon/sfm/known_poses.h"
 #include "recon/sfm/object_volume.h"
 #include "tests/e2e_util.h"
 
@@ -96,19 +97,11 @@ std::map<std::string, Rigid3d> RenderWalk(const std::string& dir) {
 // The poses as a COLMAP text model (one camera), plus an image not in the folder.
 void WritePosesModel(const std::map<std::string, Rigid3d>& poses, const CameraIntrinsics& camera,
                      const std::string& dir) {
-  SparseModel model;
-  model.cameras[1] = ModelCamera{1, camera};
-  image_id_t id = 1;
-  std::map<std::string, Rigid3d> all = poses;
-  all["not_in_the_folder.png"] = LookAt(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY());
-  for (const auto& [name, pose] : all) {
-    ModelImage image;
-    image.image_id = id++;
-    image.camera_id = 1;
-    image.name = name;
-    image.cam_from_world = pose;
-    model.images[image.image_id] = image;
-  }
+  KnownPoses known;
+  for (const auto& [name, pose] : poses) known.by_name[name] = KnownPose{pose, camera};
+  known.by_name["not_in_the_folder.png"] =
+      KnownPose{LookAt(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY()), camera};
+  const SparseModel model = KnownPosesModel(known);
   ASSERT_TRUE(WriteSparseModel(model, dir, ModelFormat::kText).ok());
 }
 

@@ -64,18 +64,9 @@ bool SameBits(const Rigid3d& a, const Rigid3d& b) {
 
 // A model of `names` with the given poses, one PINHOLE camera of `intrinsics`.
 SparseModel PosesModel(const std::map<std::string, Rigid3d>& poses, const CameraIntrinsics& intrinsics) {
-  SparseModel model;
-  model.cameras[1] = ModelCamera{1, intrinsics};
-  image_id_t id = 1;
-  for (const auto& [name, pose] : poses) {
-    ModelImage image;
-    image.image_id = id++;
-    image.camera_id = 1;
-    image.name = name;
-    image.cam_from_world = pose;
-    model.images[image.image_id] = image;
-  }
-  return model;
+  KnownPoses known;
+  for (const auto& [name, pose] : poses) known.by_name[name] = KnownPose{pose, intrinsics};
+  return KnownPosesModel(known);
 }
 
 // A ring of 12 renders of the textured synthetic object (30° steps at 20°

@@ -39,6 +39,30 @@ namespace {
 namespace fs = std::filesystem;
 using testing_util::PointLabel;
 
+GuiInput Hover(const Eigen::Vector2d& p) {
+  GuiInput input;
+  input.mouse_x = static_cast<float>(p.x());
+  input.mouse_y = static_cast<float>(p.y());
+  return input;
+}
+
+cv::Mat Draw(ModelScreen* screen, const GuiInput& input) {
+  StatusOr<ModelScreen::Frame> frame = screen->Draw(input, 1280, 720);
+  EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+  return frame.ok() ? frame->image : cv::Mat();
+}
+
+// The model screen of `dir` on `gui`, steps run by the built viewsphere, its
+// first frame drawn; nullptr (the failure recorded) when it does not open.
+std::unique_ptr<ModelScreen> OpenScreen(const std::string& dir, ModelScreenOptions options, HeadlessGui* gui) {
+  options.viewsphere_binary = viewsphere_test::ViewsphereArgv({}).front();
+  StatusOr<std::unique_ptr<ModelScreen>> screen = ModelScreen::Open(dir, options, gui->layer.get(), gui->renderer.get());
+  EXPECT_TRUE(screen.ok()) << screen.status().ToString();
+  if (!screen.ok()) return nullptr;
+  Draw(screen->get(), Hover(Eigen::Vector2d(-1, -1)));
+  return std::move(*screen);
+}
+
 class ModelScreenTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -72,26 +96,7 @@ class ModelScreenTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  std::unique_ptr<ModelScreen> Open(ModelScreenOptions options = {}) {
-    options.viewsphere_binary = viewsphere_test::ViewsphereArgv({}).front();
-    StatusOr<std::unique_ptr<ModelScreen>> screen =
-        ModelScreen::Open(dir_, options, gui_->layer.get(), gui_->renderer.get());
-    EXPECT_TRUE(screen.ok()) << screen.status().ToString();
-    if (!screen.ok()) return nullptr;
-    Draw(screen->get(), Hover(Eigen::Vector2d(-1, -1)));
-    return std::move(*screen);
-  }
-  static GuiInput Hover(const Eigen::Vector2d& p) {
-    GuiInput input;
-    input.mouse_x = static_cast<float>(p.x());
-    input.mouse_y = static_cast<float>(p.y());
-    return input;
-  }
-  static cv::Mat Draw(ModelScreen* screen, const GuiInput& input) {
-    StatusOr<ModelScreen::Frame> frame = screen->Draw(input, 1280, 720);
-    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
-    return frame.ok() ? frame->image : cv::Mat();
-  }
+  std::unique_ptr<ModelScreen> Open(ModelScreenOptions options = {}) { return OpenScreen(dir_, options, gui_); }
   static void Keys(ModelScreen* screen, const std::string& keys) {
     GuiInput input = Hover(Eigen::Vector2d(-1, -1));
     input.keys = keys;
@@ -550,27 +555,7 @@ class ShotsViewTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  std::unique_ptr<ModelScreen> Open() {
-    ModelScreenOptions options;
-    options.viewsphere_binary = viewsphere_test::ViewsphereArgv({}).front();
-    StatusOr<std::unique_ptr<ModelScreen>> screen =
-        ModelScreen::Open(dir_, options, gui_->layer.get(), gui_->renderer.get());
-    EXPECT_TRUE(screen.ok()) << screen.status().ToString();
-    if (!screen.ok()) return nullptr;
-    Draw(screen->get(), Hover(Eigen::Vector2d(-1, -1)));
-    return std::move(*screen);
-  }
-  static GuiInput Hover(const Eigen::Vector2d& p) {
-    GuiInput input;
-    input.mouse_x = static_cast<float>(p.x());
-    input.mouse_y = static_cast<float>(p.y());
-    return input;
-  }
-  static cv::Mat Draw(ModelScreen* screen, const GuiInput& input) {
-    StatusOr<ModelScreen::Frame> frame = screen->Draw(input, 1280, 720);
-    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
-    return frame.ok() ? frame->image : cv::Mat();
-  }
+  std::unique_ptr<ModelScreen> Open() { return OpenScreen(dir_, ModelScreenOptions(), gui_); }
   static cv::Mat Keys(ModelScreen* screen, const std::string& keys) {
     GuiInput input = Hover(Eigen::Vector2d(-1, -1));
     input.keys = keys;

@@ -97,8 +97,7 @@ std::string DescribeCoverage(const GuidanceReport& report, const HintOptions& op
     // One glyph per face: . under a third, o under the threshold, # covered,
     // s covered by the silhouettes only (SfM has too few points there).
     const bool is_covered = face.certainty >= options.certain_threshold;
-    const bool by_silhouettes = is_covered && face.point_certainty < options.certain_threshold &&
-                                face.silhouette_certainty > face.point_certainty;
+    const bool by_silhouettes = CoveredBySilhouettesOnly(face, options.certain_threshold);
     silhouette_only += by_silhouettes ? 1 : 0;
     bars += by_silhouettes ? 's' : is_covered ? '#' : (face.certainty >= options.certain_threshold / 3 ? 'o' : '.');
   }
