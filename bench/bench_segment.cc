@@ -65,15 +65,13 @@ void PrintRow(const std::string& data, const std::string& method, const IouFigur
 int Run(const std::string& data, const SegmentInput& input, const std::vector<cv::Mat>& reference,
         const CoSegmentOptions& options) {
   const auto auto_start = Clock::now();
-  std::vector<cv::Mat> automatic;
-  for (const SegmentView& view : input.views) {
-    StatusOr<cv::Mat> mask = AutoSegment(view, input.volume, AutoSegmentOptions());
-    if (!mask.ok()) {
-      std::fprintf(stderr, "bench_segment: %s\n", mask.status().ToString().c_str());
-      return 1;
-    }
-    automatic.push_back(*mask);
+  StatusOr<AutoSegmentResult> guess =
+      AutoSegmentShots(input.views, input.volume, input.support_plane, AutoSegmentOptions());
+  if (!guess.ok()) {
+    std::fprintf(stderr, "bench_segment: %s\n", guess.status().ToString().c_str());
+    return 1;
   }
+  const std::vector<cv::Mat> automatic = guess->masks;
   const double auto_seconds = SecondsSince(auto_start);
   const IouFigures auto_all = Iou(automatic, reference, {});
   PrintRow(data, "automatic (GrabCut)", auto_all, auto_all, auto_seconds);

@@ -10,17 +10,18 @@
 //    (carve + mesh; goal <= 30 s on 2 cores) and the photo hull's at depth 7.
 //
 // Hull points are samples uniform on the hull's mesh (Open3D
-// SamplePointsUniformly). The hulls have no view from below, so they reach
-// under the table (a cone under the base); rows "above the table" keep the
-// part with world z >= 0 (the true support plane, as `measure` cuts at its
-// support plane). Inside test of the true solid: the signed crossings of a
+// SamplePointsUniformly). `hull` cuts the hulls at the table (the session's
+// support, z = 0), so they end in a flat base; the truth has no base (no view
+// sees it), so rows "without its base" leave out the base's samples. Row (b')
+// is the hull carved under the table too: the cone under the base that no
+// view from above can carve. Inside test of the true solid: the signed crossings of a
 // ray along +x with the object's triangles (SyntheticWorld::Raycast, outward
 // normals; entering when the normal faces the ray) give the winding number,
 // inside when > 0, which is right for the object's overlapping closed parts
 // (handle ends buried in the body). Checked on known points before use.
 //   build/bench/bench_silhouettes [--views 24 --width 640 --height 480 --depth 7] [--dir D]
 //                                 [--b5-views 50 --b5-width 1152 --b5-height 864 --b5-depth 8 --b5-photo-depth 7]
-//                                 [--no-b2] [--no-b5]
+//                                 [--photo-threshold 18] [--no-b2] [--no-b5]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -33,6 +34,7 @@
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <open3d/geometry/KDTreeFlann.h>
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
 #include <open3d/utility/Random.h>
@@ -300,16 +302,24 @@ Row Score(const std::string& name, double seconds, const std::vector<Eigen::Vect
   return row;
 }
 
-// Points uniform on the mesh (model coordinates), all and those above the
-// table. A copy: Open3D's sampler computes triangle normals in place.
+// Points uniform on the mesh (model coordinates): all, and those off its
+// base. The truth has no base (SampleSurface leaves out what rests on the
+// table, which no view sees), so a hull cut at the table is also scored
+// without the samples of its flat base: within `base_band` (metres) of the
+// table, their normal pointing down. A copy: Open3D's sampler computes
+// triangle normals in place.
 std::pair<std::vector<Eigen::Vector3d>, std::vector<Eigen::Vector3d>> HullSamples(
-    open3d::geometry::TriangleMesh mesh_model, const Sim3d& model_from_world, size_t count) {
+    open3d::geometry::TriangleMesh mesh_model, const Sim3d& model_from_world, size_t count, double base_band) {
   open3d::utility::random::Seed(11);
   const std::shared_ptr<open3d::geometry::PointCloud> samples = mesh_model.SamplePointsUniformly(count);
-  std::vector<Eigen::Vector3d> above;
-  for (const Eigen::Vector3d& p : samples->points_)
-    if (model_from_world.ApplyInverse(p).z() >= 0.0) above.push_back(p);
-  return {samples->points_, above};
+  std::vector<Eigen::Vector3d> off_base;
+  for (size_t i = 0; i < samples->points_.size(); ++i) {
+    const Eigen::Vector3d p = samples->points_[i];
+    const bool on_base = samples->HasNormals() && model_from_world.ApplyInverse(p).z() < base_band &&
+                         (model_from_world.rotation.inverse() * samples->normals_[i]).z() < -0.7;
+    if (!on_base) off_base.push_back(p);
+  }
+  return {samples->points_, off_base};
 }
 
 open3d::geometry::TriangleMesh ToWorld(open3d::geometry::TriangleMesh mesh, const Sim3d& model_from_world) {
@@ -329,7 +339,8 @@ int Fail(const Status& status) {
   return 1;
 }
 
-int Benchmark2(const std::string& work, int views, int width, int height, int depth, double voxel_fraction) {
+int Benchmark2(const std::string& work, int views, int width, int height, int depth, double voxel_fraction,
+               double photo_threshold) {
   SyntheticSceneOptions scene;
   scene.object = SyntheticSceneOptions::Object::kPlain;
   const SyntheticWorld world(scene);
@@ -380,14 +391,57 @@ int Benchmark2(const std::string& work, int views, int width, int height, int de
               visual->color_seconds, visual->triangles, visual->watertight ? "closed" : "NOT closed");
   for (const InconsistentMask& m : visual->inconsistent_masks)
     std::printf("  mask check: %s contradicted%s\n", m.check.name.c_str(), m.left_out ? ", left out" : "");
-  {
-    const auto [all, above] = HullSamples(*visual_mesh, model_from_world, hull_samples);
-    rows.push_back(Score("(b) visual hull", seconds, all, reference, size_model));
-    rows.push_back(Score("(b) visual hull above the table", seconds, above, reference, size_model));
+  if (visual->support_source.empty()) {
+    std::printf("benchmark 2: the visual hull was not cut at the table (no support known)\n");
+    return 1;
   }
+  const double base_band = 1.5 * visual->cell_size / model_from_world.scale;
+  {
+    const auto [all, off_base] = HullSamples(*visual_mesh, model_from_world, hull_samples, base_band);
+    rows.push_back(Score("(b) visual hull", seconds, all, reference, size_model));
+    rows.push_back(Score("(b) visual hull without its base", seconds, off_base, reference, size_model));
+  }
+  {
+    // Where the hull falls short: true points farther than tau from it (the
+    // concavities no silhouette shows), and how many of them the dense cloud
+    // has a point for (what a depth-map carve of the hull could recover at best).
+    const auto [all, off_base] = HullSamples(*visual_mesh, model_from_world, hull_samples, base_band);
+    open3d::geometry::PointCloud hull_cloud, dense_cloud;
+    hull_cloud.points_ = off_base;
+    dense_cloud.points_ = fused->points_;
+    open3d::geometry::KDTreeFlann hull_tree(hull_cloud), dense_tree(dense_cloud);
+    const double tau = 0.01 * size_model;
+    size_t missed = 0, missed_dense = 0;
+    std::vector<int> idx(1);
+    std::vector<double> d2(1);
+    for (const Eigen::Vector3d& r : reference) {
+      hull_tree.SearchKNN(r, 1, idx, d2);
+      if (d2[0] <= tau * tau) continue;
+      ++missed;
+      dense_tree.SearchKNN(r, 1, idx, d2);
+      if (d2[0] <= tau * tau) ++missed_dense;
+    }
+    std::printf("visual hull: %zu of %zu true points (%.1f %%) farther than tau = 1 %% from it (concavities); the dense "
+                "cloud has a point within tau for %zu of them (%.1f %%)\n",
+                missed, reference.size(), 100.0 * missed / reference.size(), missed_dense,
+                missed ? 100.0 * missed_dense / missed : 0.0);
+  }
+  // The same hull carved under the table too (`hull --no-support-cut`):
+  // the cone under the base that no view from above can carve.
+  hull_options.cut_at_support = false;
+  double uncut_seconds = 0.0;
+  StatusOr<HullSessionReport> uncut = TimedHull(dir, hull_options, &uncut_seconds);
+  if (!uncut.ok()) return Fail(uncut.status());
+  StatusOr<open3d::geometry::TriangleMesh> uncut_mesh = ReadMeshPly(uncut->mesh_path);
+  if (!uncut_mesh.ok()) return Fail(uncut_mesh.status());
+  rows.push_back(Score("(b') visual hull not cut at the table", uncut_seconds,
+                       HullSamples(*uncut_mesh, model_from_world, hull_samples, base_band).first, reference,
+                       size_model));
+  hull_options.cut_at_support = true;
 
   // (c) The photo hull (its visual hull is carved again inside the call).
   hull_options.photo = true;
+  hull_options.photo_hull.max_color_stddev = photo_threshold;
   StatusOr<HullSessionReport> photo = TimedHull(dir, hull_options, &seconds);
   if (!photo.ok()) return Fail(photo.status());
   StatusOr<open3d::geometry::TriangleMesh> photo_mesh = ReadMeshPly(photo->mesh_path);
@@ -399,9 +453,9 @@ int Benchmark2(const std::string& work, int views, int width, int height, int de
               photo->photo_stats.volume_after, photo->photo_stats.seconds, photo->triangles,
               photo->watertight ? "closed" : "NOT closed");
   {
-    const auto [all, above] = HullSamples(*photo_mesh, model_from_world, hull_samples);
+    const auto [all, off_base] = HullSamples(*photo_mesh, model_from_world, hull_samples, base_band);
     rows.push_back(Score("(c) photo hull", seconds, all, reference, size_model));
-    rows.push_back(Score("(c) photo hull above the table", seconds, above, reference, size_model));
+    rows.push_back(Score("(c) photo hull without its base", seconds, off_base, reference, size_model));
   }
 
   // (d) The filled cloud: the dense cloud's holes filled in the visual hull's shell.
@@ -447,7 +501,7 @@ int Benchmark2(const std::string& work, int views, int width, int height, int de
               photo->photo_stats.volume_after * model_cm3, visual_volume.truth_covered,
               photo_volume.truth_covered);
   rows[1].volume = rows[2].volume = visual_volume;
-  rows[3].volume = rows[4].volume = photo_volume;
+  rows[4].volume = rows[5].volume = photo_volume;
 
   std::printf("\nobject size %.1f mm; tau = 0.5 / 1 / 2 %% = %.2f / %.2f / %.2f mm; load average %s\n",
               truth->object_dimensions_mm.maxCoeff(), 0.005 * truth->object_dimensions_mm.maxCoeff(),
@@ -471,7 +525,7 @@ int Benchmark2(const std::string& work, int views, int width, int height, int de
   std::printf("(s: dense = the whole dense step; hulls = the whole `hull` call (masks check, carve, mesh, colours; "
               "the photo hull's includes its visual hull); filled = the fill step alone)\n");
   const double dense_f = rows[0].at[1].fscore;
-  for (const int r : {1, 2, 3, 4})
+  for (const int r : {1, 2, 4, 5})
     std::printf("goal F >= %.1f at 1 %%, %s: %s (F %.3f; dense alone %.3f)\n", kGoalF, rows[r].name.c_str() + 4,
                 rows[r].at[1].fscore >= kGoalF ? "met" : "NOT met", rows[r].at[1].fscore, dense_f);
   return 0;
@@ -522,6 +576,7 @@ int Main(int argc, char** argv) {
   int views = 24, width = 640, height = 480, depth = 7;
   int b5_views = 50, b5_width = 1152, b5_height = 864, b5_depth = 8, b5_photo_depth = 7;
   double voxel_fraction = 0.005;
+  double photo_threshold = PhotoHullOptions().max_color_stddev;
   bool run_b2 = true, run_b5 = true;
   app.add_option("--dir", work, "work folder (sessions are kept and reused)")->capture_default_str();
   app.add_option("--views", views, "benchmark 2: views (3/5 on the lower ring)")->capture_default_str();
@@ -529,6 +584,9 @@ int Main(int argc, char** argv) {
   app.add_option("--height", height, "benchmark 2: image height")->capture_default_str();
   app.add_option("--depth", depth, "benchmark 2: octree depth")->capture_default_str();
   app.add_option("--voxel", voxel_fraction, "benchmark 2: IoU voxel, fraction of the object size")->capture_default_str();
+  app.add_option("--photo-threshold", photo_threshold,
+                 "benchmark 2: the photo hull's colour standard deviation threshold (hull --photo-threshold)")
+      ->capture_default_str();
   app.add_option("--b5-views", b5_views, "benchmark 5: views")->capture_default_str();
   app.add_option("--b5-width", b5_width, "benchmark 5: image width")->capture_default_str();
   app.add_option("--b5-height", b5_height, "benchmark 5: image height")->capture_default_str();
@@ -538,7 +596,7 @@ int Main(int argc, char** argv) {
   app.add_flag("!--no-b5", run_b5, "skip benchmark 5");
   CLI11_PARSE(app, argc, argv);
   int rc = 0;
-  if (run_b2) rc |= Benchmark2(work, views, width, height, depth, voxel_fraction);
+  if (run_b2) rc |= Benchmark2(work, views, width, height, depth, voxel_fraction, photo_threshold);
   if (run_b5) rc |= Benchmark5(work, b5_views, b5_width, b5_height, b5_depth, b5_photo_depth);
   return rc;
 }

@@ -18,8 +18,8 @@ add_library(viewsphere_recon_cloud STATIC
   session.cc
   surface_mesh.cc)
 target_link_libraries(viewsphere_recon_cloud
-  PUBLIC viewsphere_recon_sfm Open3D::Open3D
-  PRIVATE embree nlohmann_json::nlohmann_json)
+  PUBLIC viewsphere_recon_sfm Open3D::Open3D opencv_core
+  PRIVATE embree nlohmann_json::nlohmann_json opencv_imgproc opencv_imgcodecs)
 
 # Segment queries on meshes (the colours' occlusion test), and the Open3D
 # defect it replaces.
@@ -32,10 +32,10 @@ viewsphere_add_test(cloud_cleanup_test
   SOURCES cleanup_test.cc
   LIBS viewsphere_fixtures_session viewsphere_recon_cloud
   TIMEOUT 120)
-# Manual edits on constructed clouds, the edit-list JSON and the PLY writer.
+# Manual edits on constructed clouds (and masks), the edit-list JSON and the PLY writer.
 viewsphere_add_test(cloud_edits_test
   SOURCES edits_test.cc
-  LIBS viewsphere_recon_cloud
+  LIBS viewsphere_recon_cloud opencv_imgcodecs
   TIMEOUT 60)
 # Poisson surfaces of a sphere and the synthetic object against the truth.
 viewsphere_add_test(surface_mesh_test
@@ -45,6 +45,6 @@ viewsphere_add_test(surface_mesh_test
 # `viewsphere clean` / `mesh` end to end on a synthetic session, bad inputs.
 viewsphere_add_test(cloud_e2e_test
   SOURCES e2e_test.cc
-  LIBS viewsphere_fixtures_session viewsphere_recon_cloud
+  LIBS viewsphere_fixtures_session viewsphere_recon_cloud opencv_imgcodecs
   TIMEOUT 180
   CLI)

@@ -1,10 +1,12 @@
 // End to end: `viewsphere clean SESSION` and `viewsphere mesh SESSION` on a
 // synthetic session whose SESSION/dense/fused.ply this test writes from
-// ground-truth surface samples (labels known), and the CLI's refusals of bad
-// input that must never replace an existing cleaned.ply or mesh.ply.
+// ground-truth surface samples (labels known), with and without the object
+// masks, and the CLI's refusals of bad input that must never replace an
+// existing cleaned.ply or mesh.ply.
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -17,7 +19,10 @@
 #include <open3d/geometry/TriangleMesh.h>
 #include <open3d/t/geometry/RaycastingScene.h>
 
+#include "recon/cloud/edits.h"
 #include "recon/cloud/ply.h"
+#include "recon/cloud/session.h"
+#include "recon/sfm/colmap_model.h"
 #include "recon/sfm/object_volume.h"
 #include "recon/cloud/test_util.h"
 #include "tests/e2e_util.h"
@@ -242,6 +247,200 @@ TEST_F(CloudE2ETest, BadInputsFailClearlyAndKeepExistingOutputs) {
   output = RunViewsphere({"clean", dir}, &code);
   EXPECT_EQ(code, 4) << output;
   outputs_intact();
+}
+
+// The same kind of session with the object masks `viewsphere segment` would
+// write (the renderer's exact ones): clean removes their background first.
+class CloudMasksE2ETest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new std::string(
+        (fs::temp_directory_path() / ("vs_cloud_masks_e2e_" + std::to_string(::getpid()))).string());
+    fs::remove_all(*root_);
+    session_ = new std::string(*root_ + "/session");
+    SyntheticSessionOptions options = SmallSessionOptions(320, 240, 300.0, 6, 3, 300);
+    options.write_masks = true;
+    auto session = MakeDefaultSyntheticSession(*session_, options);
+    ASSERT_TRUE(session.ok()) << session.status().ToString();
+    testing_util::LabelledCloudOptions cloud_options;
+    cloud_options.object_samples = 20000;
+    cloud_options.scene_samples = 40000;
+    input_ = new testing_util::LabelledCloud(
+        MakeLabelledCloud(*session->world, session->truth.model_from_world, cloud_options));
+    model_from_world_ = new Sim3d(session->truth.model_from_world);
+    ASSERT_TRUE(WriteCloudPly(*session_ + "/dense/fused.ply", input_->cloud).ok());
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*root_);
+    delete model_from_world_;
+    delete input_;
+    delete session_;
+    delete root_;
+  }
+  // Labels of the points of `cloud` (each matched to its input point).
+  static std::vector<PointLabel> LabelsOf(const open3d::geometry::PointCloud& cloud) {
+    open3d::geometry::KDTreeFlann tree(input_->cloud);
+    std::vector<PointLabel> labels;
+    std::vector<int> index;
+    std::vector<double> squared;
+    for (const Eigen::Vector3d& p : cloud.points_) {
+      EXPECT_EQ(tree.SearchKNN(p, 1, index, squared), 1);
+      EXPECT_LT(squared[0], 1e-10);
+      labels.push_back(input_->labels[index[0]]);
+    }
+    return labels;
+  }
+  static size_t Count(const std::vector<PointLabel>& labels, PointLabel label) {
+    return std::count(labels.begin(), labels.end(), label);
+  }
+  static std::string* root_;
+  static std::string* session_;
+  static testing_util::LabelledCloud* input_;
+  static Sim3d* model_from_world_;
+};
+Sim3d* CloudMasksE2ETest::model_from_world_ = nullptr;
+std::string* CloudMasksE2ETest::root_ = nullptr;
+std::string* CloudMasksE2ETest::session_ = nullptr;
+testing_util::LabelledCloud* CloudMasksE2ETest::input_ = nullptr;
+
+TEST_F(CloudMasksE2ETest, TheMasksRemoveTheBackgroundFirstAndTheListReplays) {
+  // keep_masks alone: what the masks call background.
+  auto model = ReadSparseModel(*session_ + "/model");
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  auto masks = ReadSessionMasks(*session_, *model);
+  ASSERT_TRUE(masks.ok()) << masks.status().ToString();
+  ASSERT_EQ(masks->size(), model->images.size());
+  EditContext context;
+  context.model = &*model;
+  context.masks = &*masks;
+  CloudEditor masked(std::make_shared<open3d::geometry::PointCloud>(input_->cloud));
+  ASSERT_TRUE(masked.Apply(MaskEdit(), context).ok());
+  // The labelled cloud samples the whole scene, much of which no shot sees;
+  // a dense cloud holds what two shots or more see: the test's measure.
+  std::vector<size_t> seen_twice;
+  for (size_t i = 0; i < input_->cloud.points_.size(); ++i) {
+    int views = 0;
+    for (const auto& [id, image] : model->images) {
+      const CameraIntrinsics& camera = model->cameras.at(image.camera_id).intrinsics;
+      ASSERT_EQ(camera.model, "PINHOLE");
+      const Eigen::Vector3d x = image.cam_from_world * input_->cloud.points_[i];
+      if (x.z() <= 0.0) continue;
+      const double u = camera.params[0] * x.x() / x.z() + camera.params[2];
+      const double v = camera.params[1] * x.y() / x.z() + camera.params[3];
+      views += u >= 0.0 && u < camera.width && v >= 0.0 && v < camera.height;
+    }
+    if (views >= 2) seen_twice.push_back(i);
+  }
+  const std::vector<size_t> kept = masked.KeptIndices();
+  std::vector<PointLabel> seen_labels;
+  std::vector<size_t> seen_kept;
+  for (size_t i : seen_twice) {
+    if (std::binary_search(kept.begin(), kept.end(), i)) seen_kept.push_back(seen_labels.size());
+    seen_labels.push_back(input_->labels[i]);
+  }
+  const std::vector<double> all = testing_util::KeptShareByLabel(input_->labels, kept);
+  const std::vector<double> seen = testing_util::KeptShareByLabel(seen_labels, seen_kept);
+  std::fprintf(stderr,
+               "keep_masks alone keeps: object %.4f, table %.4f, background %.4f, outliers %.4f of all points; "
+               "of the %zu points two shots see: object %.4f, table %.4f (%zu), background %.4f (%zu), outliers "
+               "%.4f (%zu)\n",
+               all[0], all[1], all[2], all[3], seen_twice.size(), seen[0], seen[1],
+               Count(seen_labels, PointLabel::kTable), seen[2], Count(seen_labels, PointLabel::kBackground), seen[3],
+               Count(seen_labels, PointLabel::kOutlier));
+  // Silhouettes testify only where a shot sees a point: background that the
+  // few shots seeing it all see behind the object stays (0.25 measured with
+  // these 9 shots); the automatic cleanup takes it after.
+  EXPECT_GE(all[static_cast<int>(PointLabel::kObject)], 0.99);
+  EXPECT_LE(seen[static_cast<int>(PointLabel::kBackground)], 0.35);
+  EXPECT_LE(seen[static_cast<int>(PointLabel::kTable)], 0.2);
+  EXPECT_LE(seen[static_cast<int>(PointLabel::kOutlier)], 0.2);
+
+  // `viewsphere clean`: keep_masks, then the automatic cleanup.
+  int code = 0;
+  const std::string output = RunViewsphere({"clean", *session_}, &code);
+  ASSERT_EQ(code, 0) << output;
+  EXPECT_NE(output.find("using " + std::to_string(model->images.size()) + " object masks"), std::string::npos)
+      << output;
+  EXPECT_NE(output.find("removed keep_masks"), std::string::npos) << output;
+  auto edits = ReadEditList(*session_ + "/dense/clean_edits.json");
+  ASSERT_TRUE(edits.ok()) << edits.status().ToString();
+  ASSERT_EQ(edits->size(), 2u);
+  EXPECT_EQ(EditName((*edits)[0]), "keep_masks");
+  EXPECT_EQ(EditName((*edits)[1]), "automatic");
+  auto cleaned = ReadCloudPly(*session_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(cleaned.ok()) << cleaned.status().ToString();
+  const std::vector<PointLabel> labels = LabelsOf(*cleaned);
+  const size_t input_object = Count(input_->labels, PointLabel::kObject);
+  std::fprintf(stderr, "clean with masks: %zu points, object %zu of %zu, table %zu, background %zu, outliers %zu; "
+               "support plane %s\n", labels.size(), Count(labels, PointLabel::kObject), input_object,
+               Count(labels, PointLabel::kTable), Count(labels, PointLabel::kBackground),
+               Count(labels, PointLabel::kOutlier),
+               fs::exists(*session_ + "/dense/support_plane.json") ? "written" : "not written");
+  EXPECT_GE(Count(labels, PointLabel::kObject), 0.98 * input_object);
+  EXPECT_EQ(Count(labels, PointLabel::kBackground), 0u);
+  EXPECT_GE(Count(labels, PointLabel::kObject), 0.99 * labels.size());
+  // What the masks leave of the table (around the object's base) still gives
+  // measure its plane: the true table (world z = 0) in the model gauge.
+  auto plane = ReadSupportPlane(*session_ + "/dense/support_plane.json");
+  ASSERT_TRUE(plane.ok()) << plane.status().ToString();
+  const Sim3d& sim = *model_from_world_;
+  const Eigen::Vector3d up = sim.rotation * Eigen::Vector3d::UnitZ();
+  const double angle_deg = std::acos(std::min(1.0, plane->head<3>().dot(up))) * 180.0 / M_PI;
+  const double offset_mm =
+      1000.0 * (plane->head<3>().dot(sim.Apply(Eigen::Vector3d::Zero())) + (*plane)[3]) / sim.scale;
+  std::fprintf(stderr, "support plane after the masks: %.3f deg from the true up, %.3f mm from the true table\n",
+               angle_deg, offset_mm);
+  EXPECT_LT(angle_deg, 2.0);
+  EXPECT_LT(std::abs(offset_mm), 2.0);
+
+  // The recorded list replays to the same cloud.
+  const std::string first = ReadBytes(*session_ + "/dense/cleaned.ply");
+  fs::copy_file(*session_ + "/dense/clean_edits.json", *root_ + "/edits.json", fs::copy_options::overwrite_existing);
+  const std::string replay = RunViewsphere({"clean", *session_, "--edits", *root_ + "/edits.json"}, &code);
+  ASSERT_EQ(code, 0) << replay;
+  auto replayed = ReadCloudPly(*session_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(replayed.ok()) << replayed.status().ToString();
+  EXPECT_EQ(replayed->points_.size(), cleaned->points_.size());
+  EXPECT_EQ(ReadBytes(*session_ + "/dense/cleaned.ply"), first);
+
+  // --no-masks: the automatic cleanup alone.
+  const std::string unmasked = RunViewsphere({"clean", *session_, "--no-masks"}, &code);
+  ASSERT_EQ(code, 0) << unmasked;
+  auto unmasked_cloud = ReadCloudPly(*session_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(unmasked_cloud.ok()) << unmasked_cloud.status().ToString();
+  const std::vector<PointLabel> unmasked_labels = LabelsOf(*unmasked_cloud);
+  std::fprintf(stderr, "clean --no-masks: %zu points, object %zu, table %zu, background %zu, outliers %zu\n",
+               unmasked_labels.size(), Count(unmasked_labels, PointLabel::kObject),
+               Count(unmasked_labels, PointLabel::kTable), Count(unmasked_labels, PointLabel::kBackground),
+               Count(unmasked_labels, PointLabel::kOutlier));
+  EXPECT_EQ(unmasked.find("keep_masks"), std::string::npos) << unmasked;
+  auto automatic_only = ReadEditList(*session_ + "/dense/clean_edits.json");
+  ASSERT_TRUE(automatic_only.ok()) << automatic_only.status().ToString();
+  ASSERT_EQ(automatic_only->size(), 1u);
+  EXPECT_EQ(EditName(automatic_only->front()), "automatic");
+  CleanSessionOptions no_masks;
+  no_masks.use_masks = false;
+  auto report = CleanSession(*session_, no_masks);
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  for (const auto& [name, count] : report->removed) EXPECT_NE(name, "keep_masks");
+}
+
+TEST_F(CloudMasksE2ETest, ABrokenMaskIsNamedAndNothingIsReplaced) {
+  const std::string dir = *root_ + "/broken";
+  fs::copy(*session_, dir, fs::copy_options::recursive);
+  const std::string sentinel = "sentinel: an earlier good result\n";
+  std::ofstream(dir + "/dense/cleaned.ply") << sentinel;
+  const std::string mask = dir + "/masks/" + fs::directory_iterator(dir + "/masks")->path().filename().string();
+  std::ofstream(mask) << "not a png";
+  int code = 0;
+  std::string output = RunViewsphere({"clean", dir}, &code);
+  EXPECT_EQ(code, 4) << output;
+  EXPECT_NE(output.find(mask), std::string::npos) << output;
+  EXPECT_NE(output.find("--no-masks"), std::string::npos) << output;
+  EXPECT_EQ(ReadBytes(dir + "/dense/cleaned.ply"), sentinel);
+  output = RunViewsphere({"clean", dir, "--no-masks"}, &code);
+  EXPECT_EQ(code, 0) << output;
+  fs::remove_all(dir);
 }
 
 }  // namespace

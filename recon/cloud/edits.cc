@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 #include <open3d/geometry/PointCloud.h>
+#include <opencv2/imgproc.hpp>
 
 #include "capture/durable_file.h"
 #include "recon/sfm/camera.h"
@@ -42,10 +43,38 @@ bool InsidePolygon(const std::vector<Eigen::Vector2d>& polygon, const Eigen::Vec
   return inside;
 }
 
+// Projects model points to pixels (COLMAP convention); nullopt behind the camera.
+using Projector = std::function<std::optional<Eigen::Vector2d>(const Eigen::Vector3d&)>;
+
+// A model image's camera, with its distortion, as a projector.
+struct ImageProjection {
+  int width = 0;
+  int height = 0;
+  Projector project;
+};
+
+StatusOr<ImageProjection> ProjectionOf(const SparseModel& model, const ModelImage& image) {
+  const auto camera = model.cameras.find(image.camera_id);
+  if (camera == model.cameras.end())
+    return Status(StatusCode::kCorrupt, "the model's image " + image.name + " has no camera");
+  VS_RETURN_IF_ERROR(CheckSfmCamera(camera->second.intrinsics));
+  const SfmCameraModel camera_model = *SfmCameraModelFromName(camera->second.intrinsics.model);
+  const std::vector<double> params = camera->second.intrinsics.params;
+  const Rigid3d cam_from_world = image.cam_from_world;
+  ImageProjection out;
+  out.width = camera->second.intrinsics.width;
+  out.height = camera->second.intrinsics.height;
+  out.project = [camera_model, params, cam_from_world](const Eigen::Vector3d& x) -> std::optional<Eigen::Vector2d> {
+    const Eigen::Vector3d x_cam = cam_from_world * x;
+    if (x_cam.z() <= 0.0) return std::nullopt;
+    return SfmProject(camera_model, params, x_cam.head<2>() / x_cam.z());
+  };
+  return out;
+}
+
 StatusOr<std::vector<size_t>> SelectPolygon(const PolygonEdit& edit, const PointCloud& cloud,
                                             const std::vector<size_t>& candidates, const EditContext& context) {
-  // Projects a point to pixels; nullopt behind the camera.
-  std::function<std::optional<Eigen::Vector2d>(const Eigen::Vector3d&)> project;
+  Projector project;
   if (edit.view) {
     const PolygonView view = *edit.view;
     project = [view](const Eigen::Vector3d& x) -> std::optional<Eigen::Vector2d> {
@@ -67,25 +96,92 @@ StatusOr<std::vector<size_t>> SelectPolygon(const PolygonEdit& edit, const Point
                                                     : context.model->images.begin()->second.name) +
                                                "'");
     }
-    const auto camera = context.model->cameras.find(image->camera_id);
-    if (camera == context.model->cameras.end()) {
-      return Status(StatusCode::kCorrupt, "the model's image " + edit.image_name + " has no camera");
-    }
-    VS_RETURN_IF_ERROR(CheckSfmCamera(camera->second.intrinsics));
-    const SfmCameraModel model = *SfmCameraModelFromName(camera->second.intrinsics.model);
-    const std::vector<double> params = camera->second.intrinsics.params;
-    const Rigid3d cam_from_world = image->cam_from_world;
-    project = [model, params, cam_from_world](const Eigen::Vector3d& x) -> std::optional<Eigen::Vector2d> {
-      const Eigen::Vector3d x_cam = cam_from_world * x;
-      if (x_cam.z() <= 0.0) return std::nullopt;
-      return SfmProject(model, params, x_cam.head<2>() / x_cam.z());
-    };
+    StatusOr<ImageProjection> projection = ProjectionOf(*context.model, *image);
+    if (!projection.ok()) return projection.status();
+    project = std::move(projection->project);
   }
   std::vector<size_t> removed;
   for (size_t index : candidates) {
     const std::optional<Eigen::Vector2d> pixel = project(cloud.points_[index]);
     const bool inside = pixel && InsidePolygon(edit.polygon_px, *pixel);
     if (inside != edit.keep_inside) removed.push_back(index);
+  }
+  return removed;
+}
+
+StatusOr<std::vector<size_t>> SelectMasked(const MaskEdit& edit, const PointCloud& cloud,
+                                           const std::vector<size_t>& candidates, const EditContext& context) {
+  if (context.masks == nullptr || context.masks->empty()) {
+    return Status(StatusCode::kFailedPrecondition,
+                  "keep_masks needs the session's object masks (SESSION/masks/<image name>.png); run "
+                  "`viewsphere segment SESSION` first");
+  }
+  if (context.model == nullptr) {
+    return Status(StatusCode::kFailedPrecondition,
+                  "keep_masks needs the session's model (SESSION/model) to project the points into the masks");
+  }
+  struct MaskedView {
+    ImageProjection projection;
+    cv::Mat background;  // CV_8UC1, non-zero where the dilated mask is 0
+  };
+  std::vector<MaskedView> views;
+  const int side = 2 * edit.dilate_px + 1;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(side, side));
+  for (const auto& [name, mask] : *context.masks) {
+    // A mask of an image the model no longer has (a removed shot) says nothing about it.
+    const ModelImage* image = context.model->FindImageByName(name);
+    if (image == nullptr) continue;
+    StatusOr<ImageProjection> projection = ProjectionOf(*context.model, *image);
+    if (!projection.ok()) return projection.status();
+    if (mask.mask.empty() || mask.mask.type() != CV_8UC1) {
+      return Status(StatusCode::kInvalidArgument,
+                    mask.path + " is not a one-channel 8-bit mask (255 = object, 0 = background); run `viewsphere "
+                                "segment SESSION` again");
+    }
+    if (mask.mask.cols != projection->width || mask.mask.rows != projection->height) {
+      return Status(StatusCode::kInvalidArgument,
+                    mask.path + " is " + std::to_string(mask.mask.cols) + "x" + std::to_string(mask.mask.rows) +
+                        " but its shot's camera is " + std::to_string(projection->width) + "x" +
+                        std::to_string(projection->height) + "; masks must have their shot's size (run `viewsphere "
+                        "segment SESSION` again)");
+    }
+    MaskedView view;
+    view.projection = std::move(*projection);
+    // Into a new matrix: the context's masks are not ours to change.
+    cv::Mat dilated;
+    if (edit.dilate_px > 0) cv::dilate(mask.mask, dilated, kernel);
+    view.background = (edit.dilate_px > 0 ? dilated : mask.mask) == 0;
+    views.push_back(std::move(view));
+  }
+  if (views.empty()) {
+    return Status(StatusCode::kFailedPrecondition,
+                  "keep_masks: none of the " + std::to_string(context.masks->size()) + " masks (" +
+                      context.masks->begin()->second.path +
+                      ", ...) belongs to an image of the model; run `viewsphere segment SESSION` again");
+  }
+  if (context.progress) {
+    context.progress("keep_masks: " + std::to_string(views.size()) + " masks, dilated by " +
+                     std::to_string(edit.dilate_px) + " px");
+  }
+  std::vector<size_t> removed;
+  for (size_t index : candidates) {
+    int counted = 0;
+    int background = 0;
+    for (const MaskedView& view : views) {
+      const std::optional<Eigen::Vector2d> pixel = view.projection.project(cloud.points_[index]);
+      // Negated comparisons also drop NaN pixels.
+      if (!pixel || !(pixel->x() >= 0.0 && pixel->x() < view.projection.width && pixel->y() >= 0.0 &&
+                      pixel->y() < view.projection.height))
+        continue;
+      ++counted;
+      // Pixel (u, v) lies in column floor(u), row floor(v) (COLMAP's convention).
+      const int col = std::min(static_cast<int>(pixel->x()), view.projection.width - 1);
+      const int row = std::min(static_cast<int>(pixel->y()), view.projection.height - 1);
+      if (view.background.at<uint8_t>(row, col)) ++background;
+    }
+    if (background >= edit.min_background_views &&
+        static_cast<double>(background) > edit.max_background_fraction * static_cast<double>(counted))
+      removed.push_back(index);
   }
   return removed;
 }
@@ -171,6 +267,12 @@ json EditToJson(const CloudEdit& edit) {
                         {"half_size", Vec(e.half_size)}};
           },
           [](const AutomaticEdit& e) { return json{{"op", "automatic"}, {"options", OptionsToJson(e.options)}}; },
+          [](const MaskEdit& e) {
+            return json{{"op", "keep_masks"},
+                        {"max_background_fraction", e.max_background_fraction},
+                        {"min_background_views", e.min_background_views},
+                        {"dilate_px", e.dilate_px}};
+          },
       },
       edit);
 }
@@ -344,9 +446,22 @@ StatusOr<CloudEdit> ParseEdit(const json& object, const std::string& where) {
     AutomaticEdit e;
     if (r.Has("options")) VS_RETURN_IF_ERROR(ParseOptions(r.at("options"), where + ".options", &e.options));
     edit = e;
+  } else if (op == "keep_masks") {
+    // Unknown fields are refused: a misspelt one would silently take its default.
+    static const char* kKnown[] = {"op", "max_background_fraction", "min_background_views", "dilate_px"};
+    for (const auto& item : object.items()) {
+      if (std::find_if(std::begin(kKnown), std::end(kKnown), [&](const char* k) { return item.key() == k; }) ==
+          std::end(kKnown))
+        return r.Error(item.key(), "unknown field (max_background_fraction, min_background_views, dilate_px)");
+    }
+    MaskEdit e;
+    VS_RETURN_IF_ERROR(r.Number("max_background_fraction", &e.max_background_fraction, false));
+    VS_RETURN_IF_ERROR(r.Integer("min_background_views", &e.min_background_views));
+    VS_RETURN_IF_ERROR(r.Integer("dilate_px", &e.dilate_px));
+    edit = e;
   } else {
     return r.Error("op", "unknown operation '" + op +
-                             "' (delete_plane, delete_polygon, keep_polygon, delete_box, automatic)");
+                             "' (delete_plane, delete_polygon, keep_polygon, delete_box, automatic, keep_masks)");
   }
   const Status check = std::visit(
       Overloaded{[](const AutomaticEdit& e) { return e.options.Check(); }, [](const auto& e) { return e.Check(); }},
@@ -400,6 +515,17 @@ Status DeleteBoxEdit::Check() const {
   return Status::Ok();
 }
 
+Status MaskEdit::Check() const {
+  if (!(max_background_fraction >= 0.0 && max_background_fraction < 1.0))
+    return Status(StatusCode::kInvalidArgument, "keep_masks: max_background_fraction must be in [0, 1)");
+  if (min_background_views < 1)
+    return Status(StatusCode::kInvalidArgument, "keep_masks: min_background_views must be >= 1");
+  // 100 px is far beyond any border tolerance and keeps the kernel small.
+  if (dilate_px < 0 || dilate_px > 100)
+    return Status(StatusCode::kInvalidArgument, "keep_masks: dilate_px must be in [0, 100]");
+  return Status::Ok();
+}
+
 std::string EditName(const CloudEdit& edit) { return EditToJson(edit).at("op").get<std::string>(); }
 
 StatusOr<std::vector<size_t>> SelectRemovedPoints(const CloudEdit& edit, const PointCloud& cloud,
@@ -417,6 +543,10 @@ StatusOr<std::vector<size_t>> SelectRemovedPoints(const CloudEdit& edit, const P
           [&](const DeleteBoxEdit& e) -> StatusOr<std::vector<size_t>> {
             VS_RETURN_IF_ERROR(e.Check());
             return SelectBox(e, cloud, candidates);
+          },
+          [&](const MaskEdit& e) -> StatusOr<std::vector<size_t>> {
+            VS_RETURN_IF_ERROR(e.Check());
+            return SelectMasked(e, cloud, candidates, context);
           },
           [&](const AutomaticEdit& e) -> StatusOr<std::vector<size_t>> {
             const std::shared_ptr<PointCloud> subset = cloud.SelectByIndex(candidates);

@@ -7,6 +7,8 @@
 //   keep polygon      points that project outside it (or behind the camera)
 //   delete box        points inside an oriented box
 //   automatic         the automatic cleanup (recon/cloud/cleanup.h)
+//   keep masks        points that project onto the background of the
+//                     session's object masks (SESSION/masks/) in most views
 //
 // A polygon selects through the whole depth (like a lasso in MeshLab): it
 // uses the camera of a model image from the session's SparseModel, with its
@@ -21,6 +23,7 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -29,6 +32,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <opencv2/core.hpp>
 
 #include "capture/geometry.h"
 #include "capture/status.h"
@@ -87,22 +91,52 @@ struct AutomaticEdit {
   CleanupOptions options;
 };
 
-using CloudEdit = std::variant<DeletePlaneEdit, PolygonEdit, DeleteBoxEdit, AutomaticEdit>;
+// Removes the points the object masks call background. The masks are
+// silhouettes, so occlusion does not matter: a point on the object falls
+// inside the mask of every view that sees it in its image. A view counts for
+// a point when the point is in front of its camera and projects inside its
+// image (the model image's camera, with its distortion); points no masked
+// view counts are kept.
+struct MaskEdit {
+  // A point is removed when it falls on background (mask 0 after dilation) in
+  // more than this fraction of the views that count for it, in [0, 1) ...
+  double max_background_fraction = 0.5;
+  // ... and in at least this many of them (>= 1): one bad mask removes nothing.
+  int min_background_views = 2;
+  // The masks are dilated by this many pixels first (>= 0): the border
+  // tolerance for masks that are a little tight and for the cloud's noise.
+  int dilate_px = 2;
+  Status Check() const;
+};
 
-// "delete_plane", "delete_polygon" / "keep_polygon", "delete_box", "automatic".
+using CloudEdit = std::variant<DeletePlaneEdit, PolygonEdit, DeleteBoxEdit, AutomaticEdit, MaskEdit>;
+
+// "delete_plane", "delete_polygon" / "keep_polygon", "delete_box", "automatic", "keep_masks".
 std::string EditName(const CloudEdit& edit);
 
-// What the edit needs besides the cloud: the model for polygons, the volume
-// for the automatic cleanup (both may be null when unused).
+// One object mask: SESSION/masks/<image name>.png.
+struct ImageMask {
+  std::string path;  // the file it was read from (for messages)
+  cv::Mat mask;      // CV_8UC1, 255 = object, 0 = background
+};
+// By model image name ("0001.jpg").
+using SessionMasks = std::map<std::string, ImageMask>;
+
+// What the edit needs besides the cloud: the model for polygons and masks,
+// the volume for the automatic cleanup, the masks for keep_masks (each may be
+// null when unused).
 struct EditContext {
   const SparseModel* model = nullptr;
   const ObjectVolume* volume = nullptr;
+  const SessionMasks* masks = nullptr;
   std::function<void(const std::string&)> progress;
 };
 
 // Indices (into `points`, ascending) among `candidates` that the edit removes.
 // kNotFound for a polygon naming an image the model does not have,
-// kFailedPrecondition for a polygon without a model.
+// kFailedPrecondition for a polygon without a model or keep_masks without
+// masks (or a model), kInvalidArgument naming the file for a mask whose size
+// is not its camera's.
 StatusOr<std::vector<size_t>> SelectRemovedPoints(const CloudEdit& edit, const open3d::geometry::PointCloud& cloud,
                                                   const std::vector<size_t>& candidates, const EditContext& context);
 

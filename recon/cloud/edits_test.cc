@@ -1,21 +1,31 @@
 // Manual edits on constructed clouds: exact box and polygon selections against
 // known geometry and a known camera, plane removal, undo/redo, the edit-list
-// JSON (round trip, replay, errors) and the PLY writer.
+// JSON (round trip, replay, errors), keep_masks against exact silhouettes of
+// a sphere on a table, and the PLY writer.
 #include "recon/cloud/edits.h"
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include <gtest/gtest.h>
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "recon/cloud/ply.h"
+#include "recon/cloud/session.h"
 
 namespace viewsphere {
 namespace {
@@ -289,6 +299,346 @@ TEST(PolygonEdit, AViewCameraSelectsWhatTheSameModelCameraSelects) {
       "polygon_px": [[0, 0], [1, 0], [1, 1]]}]})", "e.json");
   ASSERT_FALSE(bad_focal.ok());
   EXPECT_NE(bad_focal.status().message().find("focal_px"), std::string::npos) << bad_focal.status().message();
+}
+
+// --- keep_masks ---
+
+// A sphere (the object) resting on a table, seen by two rings of PINHOLE
+// cameras whose masks are the sphere's exact silhouettes.
+struct MaskScene {
+  static constexpr double kRadius = 0.3;
+  static constexpr int kWidth = 320;
+  static constexpr int kHeight = 240;
+  static constexpr double kFocal = 300.0;
+  SparseModel model;
+  SessionMasks masks;
+
+  MaskScene() {
+    ModelCamera camera;
+    camera.camera_id = 1;
+    camera.intrinsics.model = "PINHOLE";
+    camera.intrinsics.width = kWidth;
+    camera.intrinsics.height = kHeight;
+    camera.intrinsics.params = {kFocal, kFocal, kWidth / 2.0, kHeight / 2.0};
+    model.cameras[1] = camera;
+    image_id_t id = 1;
+    for (const auto& [views, elevation_deg] : std::vector<std::pair<int, double>>{{12, 25.0}, {6, 55.0}}) {
+      for (int k = 0; k < views; ++k) {
+        const double azimuth = 2.0 * M_PI * (k + 0.5 * (elevation_deg > 30.0)) / views;
+        const double elevation = elevation_deg * M_PI / 180.0;
+        const Eigen::Vector3d eye = 3.0 * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                                          std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+        ModelImage image;
+        image.image_id = id;
+        image.camera_id = 1;
+        image.name = "view" + std::to_string(id) + ".jpg";
+        image.cam_from_world = LookAt(eye, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ());
+        model.images[id] = image;
+        masks[image.name] = ImageMask{"masks/" + image.name + ".png", Silhouette(image.cam_from_world)};
+        ++id;
+      }
+    }
+  }
+
+  // 255 where the ray through the pixel's centre meets the sphere.
+  static cv::Mat Silhouette(const Rigid3d& cam_from_world) {
+    const Rigid3d world_from_cam = cam_from_world.Inverse();
+    const Eigen::Vector3d eye = world_from_cam.translation;
+    cv::Mat mask(kHeight, kWidth, CV_8UC1, cv::Scalar(0));
+    for (int r = 0; r < kHeight; ++r) {
+      for (int c = 0; c < kWidth; ++c) {
+        const Eigen::Vector3d pixel_ray((c + 0.5 - kWidth / 2.0) / kFocal, (r + 0.5 - kHeight / 2.0) / kFocal, 1.0);
+        const Eigen::Vector3d ray = (world_from_cam.rotation * pixel_ray).normalized();
+        const double t = -eye.dot(ray);
+        if (t > 0.0 && (eye + t * ray).norm() <= kRadius) mask.at<uint8_t>(r, c) = 255;
+      }
+    }
+    return mask;
+  }
+
+  // Pixel of `x` in image `id`; nullopt behind the camera.
+  std::optional<Eigen::Vector2d> Project(image_id_t id, const Eigen::Vector3d& x) const {
+    const Eigen::Vector3d x_cam = model.images.at(id).cam_from_world * x;
+    if (x_cam.z() <= 0.0) return std::nullopt;
+    return Eigen::Vector2d(kFocal * x_cam.head<2>() / x_cam.z() + Eigen::Vector2d(kWidth / 2.0, kHeight / 2.0));
+  }
+};
+
+// Object points on the sphere; background on the table around it (1.5 to 5
+// radii from its axis) and in the air around it (beyond 2 radii).
+struct MaskCloud {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<char> object;
+  MaskCloud() {
+    std::mt19937 rng(21);
+    std::normal_distribution<double> gauss(0.0, 1.0);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    const double r = MaskScene::kRadius;
+    while (points.size() < 6000) {
+      points.push_back(r * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized());
+      object.push_back(1);
+    }
+    while (points.size() < 9000) {
+      const Eigen::Vector3d x(1.5 * u(rng), 1.5 * u(rng), -r);
+      const double radial = x.head<2>().norm();
+      if (radial < 1.5 * r || radial > 5.0 * r) continue;
+      points.push_back(x);
+      object.push_back(0);
+    }
+    while (points.size() < 10000) {
+      const Eigen::Vector3d x = 1.2 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+      if (x.norm() < 2.0 * r) continue;
+      points.push_back(x);
+      object.push_back(0);
+    }
+  }
+  size_t Count(bool of_object) const { return std::count(object.begin(), object.end(), of_object ? 1 : 0); }
+  // Object and background points among `kept`.
+  std::pair<size_t, size_t> KeptCounts(const std::vector<size_t>& kept) const {
+    size_t on_object = 0;
+    for (size_t i : kept) on_object += object[i];
+    return {on_object, kept.size() - on_object};
+  }
+};
+
+TEST(MaskEdit, RemovesTheBackgroundAndKeepsTheObject) {
+  const MaskScene scene;
+  const MaskCloud input;
+  EditContext context;
+  context.model = &scene.model;
+  context.masks = &scene.masks;
+  std::vector<std::string> said;
+  context.progress = [&](const std::string& line) { said.push_back(line); };
+  SessionMasks before;
+  for (const auto& [name, mask] : scene.masks) before[name] = ImageMask{mask.path, mask.mask.clone()};
+  CloudEditor editor(CloudOf(input.points));
+  const auto start = std::chrono::steady_clock::now();
+  auto removed = editor.Apply(MaskEdit(), context);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(removed.ok()) << removed.status().ToString();
+  const auto [object_kept, background_kept] = input.KeptCounts(editor.KeptIndices());
+  std::fprintf(stderr, "keep_masks: kept %zu of %zu object points, %zu of %zu background points (%zu points x %zu "
+               "views in %.1f ms)\n", object_kept, input.Count(true), background_kept, input.Count(false),
+               input.points.size(), scene.masks.size(), ms);
+  EXPECT_GE(object_kept, 0.99 * input.Count(true));
+  EXPECT_LE(background_kept, 0.02 * input.Count(false));
+  ASSERT_EQ(said.size(), 1u);
+  EXPECT_NE(said[0].find("18 masks"), std::string::npos) << said[0];
+
+  // A point no masked view sees in its image is kept.
+  std::vector<Eigen::Vector3d> unseen = {Eigen::Vector3d(0.0, 0.0, 30.0)};
+  for (size_t i = 0; i < 10; ++i) unseen.push_back(input.points[i]);
+  for (image_id_t id = 1; id <= 18; ++id) {
+    const std::optional<Eigen::Vector2d> p = scene.Project(id, unseen[0]);
+    ASSERT_FALSE(p && p->x() >= 0 && p->x() < MaskScene::kWidth && p->y() >= 0 && p->y() < MaskScene::kHeight) << id;
+  }
+  CloudEditor unseen_editor(CloudOf(unseen));
+  MaskEdit strict;
+  strict.max_background_fraction = 0.0;
+  strict.min_background_views = 1;
+  ASSERT_TRUE(unseen_editor.Apply(strict, context).ok());
+  EXPECT_EQ(unseen_editor.KeptIndices().front(), 0u);
+  // The dilation works on copies: the context's masks are as they were.
+  for (const auto& [name, mask] : scene.masks)
+    EXPECT_EQ(cv::norm(mask.mask, before.at(name).mask, cv::NORM_INF), 0.0) << name;
+}
+
+TEST(MaskEdit, AFewViewsOfManyOnBackgroundKeepThePoint) {
+  MaskScene scene;
+  const MaskCloud input;
+  // Holes in the masks of views 1 and 2 (neighbours on the lower ring) around
+  // where the sphere's point between them projects: as wrong masks would be.
+  const double elevation = 25.0 * M_PI / 180.0, azimuth = M_PI / 12.0;
+  const Eigen::Vector3d facing = MaskScene::kRadius * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                                                       std::cos(elevation) * std::sin(azimuth),
+                                                                       std::sin(elevation));
+  std::map<image_id_t, cv::Rect> holes;
+  for (image_id_t id : {1, 2}) {
+    const Eigen::Vector2d centre = *scene.Project(id, facing);
+    holes[id] = cv::Rect(static_cast<int>(centre.x()) - 10, static_cast<int>(centre.y()) - 10, 21, 21);
+    ImageMask& mask = scene.masks.at("view" + std::to_string(id) + ".jpg");
+    mask.mask = mask.mask.clone();
+    mask.mask(holes[id]).setTo(0);
+  }
+  // Inside a hole by more than the dilation and a pixel (margin 3), or
+  // outside it by as much (margin -3).
+  const auto in_hole = [&](image_id_t id, const Eigen::Vector3d& x, int margin) {
+    const std::optional<Eigen::Vector2d> p = scene.Project(id, x);
+    const cv::Rect& h = holes.at(id);
+    return p && p->x() > h.x + margin && p->x() < h.x + h.width - margin && p->y() > h.y + margin &&
+           p->y() < h.y + h.height - margin;
+  };
+  std::vector<size_t> in_one, in_both;
+  for (size_t i = 0; i < input.points.size(); ++i) {
+    if (!input.object[i]) continue;
+    const Eigen::Vector3d& x = input.points[i];
+    if (in_hole(1, x, 3) && in_hole(2, x, 3)) in_both.push_back(i);
+    if ((in_hole(1, x, 3) && !in_hole(2, x, -3)) || (in_hole(2, x, 3) && !in_hole(1, x, -3))) in_one.push_back(i);
+  }
+  ASSERT_GT(in_one.size(), 20u);
+  ASSERT_GT(in_both.size(), 20u);
+  EditContext context;
+  context.model = &scene.model;
+  context.masks = &scene.masks;
+  const auto kept_after = [&](const MaskEdit& edit) {
+    CloudEditor editor(CloudOf(input.points));
+    EXPECT_TRUE(editor.Apply(edit, context).ok());
+    const std::vector<size_t> kept = editor.KeptIndices();
+    const auto is_kept = [&](size_t i) { return std::binary_search(kept.begin(), kept.end(), i); };
+    return std::make_pair(std::count_if(in_one.begin(), in_one.end(), is_kept),
+                          std::count_if(in_both.begin(), in_both.end(), is_kept));
+  };
+  // The defaults: 1 or 2 background views of the ~18 that see a point keep it.
+  auto [one, both] = kept_after(MaskEdit());
+  EXPECT_EQ(one, static_cast<long>(in_one.size()));
+  EXPECT_EQ(both, static_cast<long>(in_both.size()));
+  // A lower fraction removes the points 2 views call background (2 > 0.1 x 18),
+  // min_background_views still keeps those of 1 view.
+  MaskEdit low_fraction;
+  low_fraction.max_background_fraction = 0.1;
+  std::tie(one, both) = kept_after(low_fraction);
+  EXPECT_EQ(one, static_cast<long>(in_one.size()));
+  EXPECT_EQ(both, 0);
+  // And one view suffices with min_background_views 1 and no fraction.
+  MaskEdit one_view;
+  one_view.max_background_fraction = 0.0;
+  one_view.min_background_views = 1;
+  std::tie(one, both) = kept_after(one_view);
+  EXPECT_EQ(one, 0);
+  EXPECT_EQ(both, 0);
+  // With view 1's mask alone, its hole is all the background a point gets
+  // (1 of 1 views): min_background_views keeps it, 1 removes it.
+  const SessionMasks only_view1 = {{"view1.jpg", scene.masks.at("view1.jpg")}};
+  context.masks = &only_view1;
+  std::tie(one, both) = kept_after(MaskEdit());
+  EXPECT_EQ(one, static_cast<long>(in_one.size()));
+  EXPECT_EQ(both, static_cast<long>(in_both.size()));
+  MaskEdit single;
+  single.min_background_views = 1;
+  std::tie(one, both) = kept_after(single);
+  EXPECT_LT(one, static_cast<long>(in_one.size()));  // those in view 1's hole
+  EXPECT_EQ(both, 0);
+}
+
+TEST(MaskEdit, DilationToleratesTightMasks) {
+  MaskScene scene;
+  const MaskCloud input;
+  // Masks 2 px tight: every view calls the sphere's rim background.
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5));
+  for (auto& [name, mask] : scene.masks) cv::erode(mask.mask, mask.mask, kernel);
+  EditContext context;
+  context.model = &scene.model;
+  context.masks = &scene.masks;
+  MaskEdit edit;
+  edit.max_background_fraction = 0.0;
+  edit.min_background_views = 1;
+  edit.dilate_px = 0;
+  CloudEditor tight(CloudOf(input.points));
+  ASSERT_TRUE(tight.Apply(edit, context).ok());
+  const size_t tight_object = input.KeptCounts(tight.KeptIndices()).first;
+  edit.dilate_px = 4;
+  CloudEditor tolerant(CloudOf(input.points));
+  ASSERT_TRUE(tolerant.Apply(edit, context).ok());
+  const size_t tolerant_object = input.KeptCounts(tolerant.KeptIndices()).first;
+  std::fprintf(stderr, "tight masks, any background view removes: object kept %zu (0 px), %zu (4 px) of %zu\n",
+               tight_object, tolerant_object, input.Count(true));
+  EXPECT_LT(tight_object, 0.9 * input.Count(true));
+  EXPECT_EQ(tolerant_object, input.Count(true));
+}
+
+TEST(MaskEdit, MissingMasksAndWrongSizesAreClearErrors) {
+  MaskScene scene;
+  const MaskCloud input;
+  CloudEditor editor(CloudOf(input.points));
+  EditContext context;
+  context.model = &scene.model;
+  auto none = editor.Apply(MaskEdit(), context);
+  ASSERT_FALSE(none.ok());
+  EXPECT_EQ(none.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(none.status().message().find("viewsphere segment SESSION"), std::string::npos) << none.status().message();
+  const SessionMasks empty;
+  context.masks = &empty;
+  EXPECT_EQ(editor.Apply(MaskEdit(), context).status().code(), StatusCode::kFailedPrecondition);
+
+  scene.masks.at("view7.jpg").mask = cv::Mat(80, 100, CV_8UC1, cv::Scalar(255));
+  context.masks = &scene.masks;
+  auto wrong = editor.Apply(MaskEdit(), context);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_EQ(wrong.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(wrong.status().message().find("masks/view7.jpg.png"), std::string::npos) << wrong.status().message();
+  EXPECT_NE(wrong.status().message().find("100x80"), std::string::npos) << wrong.status().message();
+  EXPECT_NE(wrong.status().message().find("320x240"), std::string::npos) << wrong.status().message();
+  EXPECT_EQ(editor.applied().size(), 0u);  // failed edits change nothing
+  EXPECT_EQ(editor.num_points(), input.points.size());
+
+  MaskEdit bad;
+  bad.dilate_px = -1;
+  EXPECT_EQ(editor.Apply(bad, context).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(MaskEdit, SessionMasksAreReadForTheModelImages) {
+  const std::string dir = (fs::temp_directory_path() / ("vs_masks_" + std::to_string(::getpid()))).string();
+  fs::remove_all(dir);
+  const SparseModel model = OneCameraModel(Rigid3d());
+  auto no_folder = ReadSessionMasks(dir, model);
+  ASSERT_TRUE(no_folder.ok()) << no_folder.status().ToString();
+  EXPECT_TRUE(no_folder->empty());
+  fs::create_directories(dir + "/masks");
+  cv::Mat mask(480, 640, CV_8UC1, cv::Scalar(0));
+  mask(cv::Rect(100, 100, 50, 40)).setTo(255);
+  ASSERT_TRUE(cv::imwrite(dir + "/masks/0001.jpg.png", mask));
+  ASSERT_TRUE(cv::imwrite(dir + "/masks/other.jpg.png", mask));  // no such model image
+  auto read = ReadSessionMasks(dir, model);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  ASSERT_EQ(read->size(), 1u);
+  const ImageMask& only = read->at("0001.jpg");
+  EXPECT_EQ(only.path, dir + "/masks/0001.jpg.png");
+  EXPECT_EQ(only.mask.type(), CV_8UC1);
+  EXPECT_EQ(cv::countNonZero(only.mask), 50 * 40);
+  std::ofstream(dir + "/masks/0001.jpg.png") << "not a png";
+  auto broken = ReadSessionMasks(dir, model);
+  fs::remove_all(dir);
+  ASSERT_FALSE(broken.ok());
+  EXPECT_EQ(broken.status().code(), StatusCode::kCorrupt);
+  EXPECT_NE(broken.status().message().find(dir + "/masks/0001.jpg.png"), std::string::npos)
+      << broken.status().message();
+}
+
+TEST(MaskEdit, JsonRoundTripsAndBadFieldsAreNamed) {
+  MaskEdit edit;
+  edit.max_background_fraction = 0.3125;
+  edit.min_background_views = 3;
+  edit.dilate_px = 5;
+  const std::string json = EditListToJson({edit, AutomaticEdit()});
+  EXPECT_NE(json.find("\"keep_masks\""), std::string::npos) << json;
+  auto parsed = ParseEditList(json, "e.json");
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  ASSERT_EQ(parsed->size(), 2u);
+  const MaskEdit* back = std::get_if<MaskEdit>(&parsed->front());
+  ASSERT_NE(back, nullptr);
+  EXPECT_EQ(back->max_background_fraction, 0.3125);
+  EXPECT_EQ(back->min_background_views, 3);
+  EXPECT_EQ(back->dilate_px, 5);
+  EXPECT_EQ(EditName(parsed->front()), "keep_masks");
+  EXPECT_EQ(EditListToJson(*parsed), json);
+  // Fields left out take their defaults.
+  auto defaults = ParseEditList(R"({"edits": [{"op": "keep_masks"}]})", "e.json");
+  ASSERT_TRUE(defaults.ok()) << defaults.status().ToString();
+  EXPECT_EQ(EditListToJson(*defaults), EditListToJson({MaskEdit()}));
+
+  for (const auto& [text, field] : std::vector<std::pair<std::string, std::string>>{
+           {R"({"op": "keep_masks", "dilate_px": "two"})", "edits[0].dilate_px"},
+           {R"({"op": "keep_masks", "dilate_px": -1})", "dilate_px"},
+           {R"({"op": "keep_masks", "max_background_fraction": 1.5})", "max_background_fraction"},
+           {R"({"op": "keep_masks", "min_background_views": 0})", "min_background_views"},
+           {R"({"op": "keep_masks", "min_background_views": 1.5})", "edits[0].min_background_views"},
+           {R"({"op": "keep_masks", "dilate": 3})", "edits[0].dilate"}}) {
+    auto bad = ParseEditList(R"({"edits": [)" + text + "]}", "e.json");
+    ASSERT_FALSE(bad.ok()) << text;
+    EXPECT_EQ(bad.status().code(), StatusCode::kCorrupt) << text;
+    EXPECT_NE(bad.status().message().find(field), std::string::npos) << text << ": " << bad.status().message();
+    EXPECT_NE(bad.status().message().find("e.json"), std::string::npos) << bad.status().message();
+  }
 }
 
 TEST(EditList, JsonRoundTripsAndReplaysToTheSameCloud) {

@@ -1,10 +1,13 @@
 #include "recon/cloud/session.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <variant>
 
 #include <open3d/geometry/PointCloud.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "recon/cloud/ply.h"
 #include "recon/sfm/colmap_model.h"
@@ -17,6 +20,27 @@ Status CleanSessionOptions::Check() const {
   VS_RETURN_IF_ERROR(automatic.Check());
   if (min_output_points < 1) return Status(StatusCode::kInvalidArgument, "clean: min_output_points must be >= 1");
   return Status::Ok();
+}
+
+StatusOr<SessionMasks> ReadSessionMasks(const std::string& session_dir, const SparseModel& model) {
+  SessionMasks masks;
+  const fs::path dir = fs::path(session_dir) / "masks";
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return masks;
+  for (const auto& [id, image] : model.images) {
+    const fs::path path = dir / (image.name + ".png");
+    if (!fs::is_regular_file(path, ec)) continue;
+    ImageMask mask;
+    mask.path = path.string();
+    mask.mask = cv::imread(mask.path, cv::IMREAD_GRAYSCALE);
+    if (mask.mask.empty()) {
+      return Status(StatusCode::kCorrupt, mask.path +
+                                              " does not decode as an image; run `viewsphere segment " + session_dir +
+                                              "` again (or delete the mask)");
+    }
+    masks.emplace(image.name, std::move(mask));
+  }
+  return masks;
 }
 
 StatusOr<CleanSessionReport> CleanSession(const std::string& session_dir, const CleanSessionOptions& options,
@@ -69,9 +93,32 @@ StatusOr<CleanSessionReport> CleanSession(const std::string& session_dir, const 
     model = std::move(*read);
   }
 
+  // The masks: first of all without an edit list (background out before the
+  // statistics of the automatic cleanup), and for a list's keep_masks edits.
+  const bool automatic_run = options.edits_path.empty();
+  const bool list_uses_masks = std::any_of(edits.begin(), edits.end(), [](const CloudEdit& edit) {
+    return std::holds_alternative<MaskEdit>(edit);
+  });
+  SessionMasks masks;
+  if (model && ((automatic_run && options.use_masks) || list_uses_masks)) {
+    StatusOr<SessionMasks> read = ReadSessionMasks(session_dir, *model);
+    if (!read.ok()) {
+      return Status(read.status().code(), read.status().message() +
+                                              (automatic_run ? "; `viewsphere clean --no-masks` cleans without masks"
+                                                             : ""));
+    }
+    masks = std::move(*read);
+    if (automatic_run && !masks.empty()) edits.insert(edits.begin(), MaskEdit{});
+    if (progress && !masks.empty()) {
+      progress("using " + std::to_string(masks.size()) + " object masks of " +
+               std::to_string(model->images.size()) + " model images from " + (session / "masks").string());
+    }
+  }
+
   EditContext context;
   context.model = model ? &*model : nullptr;
   context.volume = volume ? &*volume : nullptr;
+  context.masks = masks.empty() ? nullptr : &masks;
   context.progress = progress;
   CloudEditor editor(std::make_shared<open3d::geometry::PointCloud>(std::move(*cloud)));
   for (size_t i = 0; i < edits.size(); ++i) {

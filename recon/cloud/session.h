@@ -1,8 +1,10 @@
 // The `clean` step on a session: SESSION/dense/fused.ply -> SESSION/dense/cleaned.ply.
-// Without an edit list it runs the automatic cleanup; with one it replays
-// the list exactly (the GUI saves "automatic" as the first edit when it ran
-// it). The edits applied are recorded in SESSION/dense/clean_edits.json so
-// that the result can be reproduced and edited further.
+// Without an edit list it runs the automatic cleanup, after removing what the
+// object masks (SESSION/masks/<image name>.png, `viewsphere segment`) call
+// background when the session has masks; with one it replays the list exactly
+// (the GUI saves "automatic" as the first edit when it ran it). The edits
+// applied are recorded in SESSION/dense/clean_edits.json so that the result
+// can be reproduced and edited further.
 #pragma once
 
 #include <functional>
@@ -21,6 +23,10 @@ struct CleanSessionOptions {
   CleanupOptions automatic;
   // Edit list to replay instead of the automatic cleanup ("" = none).
   std::string edits_path;
+  // Without an edit list: when the session has object masks, remove the
+  // points they call background first (a keep_masks edit before the
+  // automatic one, both recorded in clean_edits.json).
+  bool use_masks = true;
   // Refuse to write a cleaned cloud with fewer points than this (the
   // existing cleaned.ply is kept).
   int min_output_points = 10;
@@ -36,6 +42,11 @@ struct CleanSessionReport {
   // Per edit (and per automatic stage, as "automatic/crop"): name and points removed.
   std::vector<std::pair<std::string, size_t>> removed;
 };
+
+// The object masks of the model's images: SESSION/masks/<name>.png for every
+// model image that has one (none: an empty map). kCorrupt naming the file for
+// a mask that does not decode as an image.
+StatusOr<SessionMasks> ReadSessionMasks(const std::string& session_dir, const SparseModel& model);
 
 // kNotFound when fused.ply is missing (run `viewsphere dense`), kFailedPrecondition
 // for an empty or tiny cloud or a result below min_output_points, kCorrupt for a

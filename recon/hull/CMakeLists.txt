@@ -2,8 +2,8 @@
 # object masks and the model's cameras, the photo hull of seed 003 (voxel
 # colouring), the plausible points of seed 000 (holes of the dense cloud
 # filled), and their watertight meshes (Open3D's marching cubes). See docs/hull.md.
-# May include: capture/, recon/sfm/, recon/cloud/ (PLY output), recon/dense/
-# (the dense depth maps the plausible points read).
+# May include: capture/, recon/sfm/, recon/cloud/ (PLY output), recon/segment/
+# (where the support is), recon/dense/ (the dense depth maps the plausible points read).
 add_library(viewsphere_recon_hull STATIC
   hull_camera.cc
   mask_consistency.cc
@@ -12,7 +12,7 @@ add_library(viewsphere_recon_hull STATIC
   plausible_points.cc
   session.cc)
 target_link_libraries(viewsphere_recon_hull
-  PUBLIC viewsphere_recon_sfm viewsphere_recon_cloud viewsphere_recon_dense opencv_core opencv_imgproc
+  PUBLIC viewsphere_recon_sfm viewsphere_recon_cloud viewsphere_recon_segment viewsphere_recon_dense opencv_core opencv_imgproc
   PRIVATE Open3D::Open3D nlohmann_json::nlohmann_json opencv_imgcodecs)
 
 # Known answers: a sphere and a cube seen by 28 synthetic cameras, against

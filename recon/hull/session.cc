@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <optional>
 
@@ -15,6 +16,7 @@
 #include "recon/cloud/ply.h"
 #include "recon/cloud/surface_mesh.h"
 #include "recon/dense/depth_map_io.h"
+#include "recon/segment/support.h"
 #include "recon/sfm/colmap_model.h"
 #include "recon/sfm/session_model.h"
 
@@ -155,11 +157,53 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
   say("carving " + std::to_string(views.size()) + " views to depth " + std::to_string(options.hull.max_depth) + " (" +
       std::to_string(1 << options.hull.max_depth) + " cells per axis)");
 
-  HullBox box;
+  // The carved box: the object volume's, grown by the margin; cut at the
+  // support plane when known, in a frame whose z is the plane's normal (the
+  // object frame may be tilted against the table by a few degrees).
   const Eigen::Vector3d size = volume.box_max - volume.box_min;
-  box.center = volume.ToModel(0.5 * (volume.box_min + volume.box_max));
-  box.model_from_box = volume.model_from_object;
-  box.half_size = 0.5 * size * (1.0 + 2.0 * options.box_margin);
+  const Eigen::Vector3d grown_lo = volume.box_min - options.box_margin * size;
+  const Eigen::Vector3d grown_hi = volume.box_max + options.box_margin * size;
+  std::optional<SupportPlane> support;
+  Eigen::Matrix3d model_from_box = volume.model_from_object;
+  if (options.cut_at_support) {
+    support = ResolveSupportPlane(session_dir, volume, session->model);
+    if (support) {
+      const Eigen::Vector3d n = support->plane.head<3>().normalized();
+      if (n.dot(volume.model_from_object.col(2)) > 0.5)  // within 60 degrees of the frame's up
+        model_from_box =
+            Eigen::Quaterniond::FromTwoVectors(volume.model_from_object.col(2), n).toRotationMatrix() * model_from_box;
+    }
+  }
+  // The grown box's corners in the box frame, relative to the volume's centre.
+  Eigen::Vector3d box_lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d box_hi = -box_lo;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d object((corner & 1) ? grown_hi.x() : grown_lo.x(), (corner & 2) ? grown_hi.y() : grown_lo.y(),
+                                 (corner & 4) ? grown_hi.z() : grown_lo.z());
+    const Eigen::Vector3d in_box = model_from_box.transpose() * (volume.model_from_object * object);
+    box_lo = box_lo.cwiseMin(in_box);
+    box_hi = box_hi.cwiseMax(in_box);
+  }
+  double support_z = 0.0;
+  if (support) {
+    const Eigen::Vector3d n = support->plane.head<3>().normalized();
+    // The plane's height along n above the centre: n.(c + z n) + d' = 0.
+    support_z = -(n.dot(volume.center) + support->plane.w() / support->plane.head<3>().norm());
+    if (model_from_box.col(2).dot(n) > 1.0 - 1e-9 && support_z > box_lo.z() && support_z < box_hi.z()) {
+      box_lo.z() = support_z;
+      say("the hull is cut at the support plane (from " + support->source + "): nothing under the table is object");
+    } else {
+      say("the support plane (from " + support->source + ") is not under the object box; the hull is not cut there");
+      support.reset();
+    }
+  } else if (options.cut_at_support) {
+    say("no support plane known (object.json, `viewsphere clean`, or a table in the sparse points): the hull is "
+        "not cut under the object");
+  }
+  HullBox box;
+  box.center = volume.center + model_from_box * (0.5 * (box_lo + box_hi));
+  box.model_from_box = model_from_box;
+  box.half_size = 0.5 * (box_hi - box_lo);
   // A mask the other views contradict would carve away what they all see:
   // name it, and (by default) leave it out instead of letting it cut.
   std::vector<InconsistentMask> inconsistent;
@@ -196,6 +240,11 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
   report.views = static_cast<int>(views.size());
   report.stats = hull->stats();
   report.cell_size = hull->cell_size();
+  if (support) {
+    report.support_plane = support->plane;
+    report.support_z = support_z;
+    report.support_source = support->source;
+  }
   report.volume = hull->Volume();
   {
     const auto& finest = report.stats.leaves_per_depth.back();
@@ -303,6 +352,13 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
                      {"excess_fraction", m.check.excess_fraction},
                      {"left_out", m.left_out}});
   j["inconsistent_masks"] = masks;
+  j["cut_at_support"] = report.support_source.empty()
+                            ? nlohmann::json(nullptr)
+                            : nlohmann::json{{"plane",
+                                              {report.support_plane.x(), report.support_plane.y(),
+                                               report.support_plane.z(), report.support_plane.w()}},
+                                             {"height_above_centre", report.support_z},
+                                             {"source", report.support_source}};
   j["photo"] = report.photo ? PhotoJson(report.photo_stats, options.photo_hull) : nlohmann::json(nullptr);
   if (visual_mesh)
     j["visual_hull"] = {{"path", "hull/visual_hull.ply"},

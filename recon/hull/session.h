@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "capture/status.h"
 #include "recon/hull/mask_consistency.h"
 #include "recon/hull/photo_hull.h"
@@ -24,6 +26,13 @@ struct HullSessionOptions {
   // The object volume's box grown by this fraction of its size per side, so
   // that the hull never touches the carved region's border.
   double box_margin = 0.1;
+  // The object stands on its support (the table): nothing under it is
+  // object, and no view from below can carve there, so an uncut hull reaches
+  // under the base as a cone. When the support is known (ResolveSupportPlane:
+  // object.json, `clean`'s plane, the sparse points' table sheet) the carved
+  // box (in a frame whose z is the table's normal) ends there and the hull's
+  // base is flat on the table.
+  bool cut_at_support = true;
   // Vertex colours from the shots (recon/cloud/surface_mesh.h's
   // ColorMeshFromViews: the best-facing views that see the vertex unoccluded).
   bool color_from_images = true;
@@ -60,6 +69,13 @@ struct HullSessionReport {
   int views = 0;
   VisualHullStats stats;
   double cell_size = 0.0;  // model units
+  // With cut_at_support and a known support: the plane (n.x + d = 0, model
+  // coordinates, n toward the object), its height along n from the object
+  // volume's centre (negative: below it), where it came from
+  // (SupportPlane::source); empty source when uncut.
+  Eigen::Vector4d support_plane = Eigen::Vector4d::Zero();
+  double support_z = 0.0;
+  std::string support_source;
   double volume = 0.0;     // model units cubed (black + half the gray cells)
   size_t vertices = 0;
   size_t triangles = 0;

@@ -2,6 +2,8 @@
 // object masks, against the synthetic world's true object box, and its bad
 // inputs (clear messages, non-zero exit codes, nothing written).
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <vector>
@@ -15,6 +17,7 @@
 
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud/ply.h"
+#include "recon/sfm/object_volume.h"
 #include "tests/e2e_util.h"
 
 namespace viewsphere {
@@ -94,8 +97,8 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   EXPECT_LT(grey, 0.1 * mesh->vertices_.size());
 
   // In the world (metres): the hull holds the object's box and is not much
-  // wider. Below the object the views from above cannot carve (the hull's
-  // cone under it reaches the carved region's floor), so z min is not checked.
+  // wider; it is cut at the table (object.json knows the support), so its
+  // base is the object's, not a cone under it.
   Eigen::AlignedBox3d hull_box;
   for (const Eigen::Vector3d& v : mesh->vertices_) hull_box.extend(truth_->model_from_world.ApplyInverse(v));
   const double cell_m = report["cell_size"].get<double>() / truth_->model_from_world.scale;
@@ -111,6 +114,10 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
   }
   EXPECT_GE(hull_box.max().z(), bounds_->max().z() - cell_m);
   EXPECT_LT(hull_box.max().z(), bounds_->max().z() + 0.1 * size.z());
+  EXPECT_GE(hull_box.min().z(), -cell_m);
+  EXPECT_LE(hull_box.min().z(), bounds_->min().z() + cell_m);
+  EXPECT_EQ(report["cut_at_support"]["source"], "object.json") << report.dump();
+  EXPECT_NE(r.out.find("cut at the support plane (from object.json)"), std::string::npos) << Describe(r);
 
   // Without a cleaned cloud `measure` takes the hull, says so, and its height
   // (from the table, which cuts the cone under the object) is the object's.
@@ -124,6 +131,59 @@ TEST_F(HullSessionTest, HullOfTheRenderedObjectHoldsItsTrueBox) {
               measured["dimensions_mm"]["depth"].get<double>(), truth_->object_dimensions_mm.x(),
               truth_->object_dimensions_mm.y());
   EXPECT_NEAR(height_mm / truth_->object_dimensions_mm.z(), 1.0, 0.05);
+}
+
+// Lowest point of a session's hull.ply in the world (metres).
+double HullMinWorldZ(const std::string& dir, const Sim3d& model_from_world) {
+  StatusOr<open3d::geometry::TriangleMesh> mesh = ReadMeshPly(dir + "/hull/hull.ply");
+  EXPECT_TRUE(mesh.ok()) << mesh.status().ToString();
+  if (!mesh.ok()) return 0.0;
+  double z = 1e9;
+  for (const Eigen::Vector3d& v : mesh->vertices_) z = std::min(z, model_from_world.ApplyInverse(v).z());
+  return z;
+}
+
+// Where object.json does not know the table, the plane `clean` found
+// (dense/support_plane.json) cuts the hull, also when the object frame is
+// tilted 8 degrees against the table (as a capture loop's frame can be: a
+// level cut in that frame would leave the base's low side under the table);
+// --no-support-cut carves under the table too, where no view from above can,
+// and the hull reaches far below it.
+TEST_F(HullSessionTest, TheHullIsCutAtTheTableCleanFoundAndReachesUnderItUncut) {
+  const std::string dir = Copy("support");
+  const std::string volume_path = dir + "/model/object.json";
+  StatusOr<ObjectVolume> volume = ReadObjectVolume(volume_path);
+  ASSERT_TRUE(volume.ok()) << volume.status().ToString();
+  ASSERT_TRUE(std::isfinite(volume->support_z));
+  volume->support_z = std::numeric_limits<double>::quiet_NaN();
+  volume->model_from_object =
+      Eigen::AngleAxisd(8.0 * M_PI / 180.0, volume->model_from_object.col(0)).toRotationMatrix() *
+      volume->model_from_object;
+  ASSERT_TRUE(WriteObjectVolume(volume_path, *volume).ok());
+  // The true table, z = 0 in the world, in model coordinates.
+  const Sim3d& sim = truth_->model_from_world;
+  const Eigen::Vector3d normal = (sim.Apply(Eigen::Vector3d::UnitZ()) - sim.Apply(Eigen::Vector3d::Zero())).normalized();
+  const Eigen::Vector4d plane(normal.x(), normal.y(), normal.z(), -normal.dot(sim.Apply(Eigen::Vector3d::Zero())));
+  fs::create_directories(dir + "/dense");
+  ASSERT_TRUE(WriteSupportPlane(dir + "/dense/support_plane.json", plane).ok());
+
+  const RunResult cut = viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6"}, WithTimeout(300));
+  ASSERT_EQ(cut.exit_code, 0) << Describe(cut);
+  const nlohmann::json report = nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"));
+  EXPECT_EQ(report["cut_at_support"]["source"], "clean") << report.dump();
+  const double cell_m = report["cell_size"].get<double>() / sim.scale;
+  const double cut_z = HullMinWorldZ(dir, sim);
+  EXPECT_GE(cut_z, -cell_m);
+  EXPECT_LE(cut_z, bounds_->min().z() + cell_m);
+
+  const RunResult uncut =
+      viewsphere_test::RunViewsphere({"hull", dir, "--depth", "6", "--no-support-cut"}, WithTimeout(300));
+  ASSERT_EQ(uncut.exit_code, 0) << Describe(uncut);
+  EXPECT_TRUE(nlohmann::json::parse(viewsphere_test::ReadText(dir + "/hull/hull.json"))["cut_at_support"].is_null());
+  EXPECT_EQ(uncut.out.find("cut at the support plane"), std::string::npos) << Describe(uncut);
+  const double uncut_z = HullMinWorldZ(dir, sim);
+  std::printf("hull's lowest point: cut %.4f m, uncut %.4f m (table z = 0, cell %.4f m)\n", cut_z, uncut_z, cell_m);
+  EXPECT_LT(uncut_z, -3.0 * cell_m) << "the cone under the base";
 }
 
 // A wrong mask (a background stroke across the object: half the object

@@ -13,7 +13,8 @@ add_library(viewsphere_recon_segment STATIC
   co_segment.cc
   mask_iou.cc
   session.cc
-  strokes.cc)
+  strokes.cc
+  support.cc)
 target_link_libraries(viewsphere_recon_segment
   PUBLIC viewsphere_recon_sfm opencv_core opencv_imgproc
   PRIVATE Boost::boost nlohmann_json::nlohmann_json opencv_imgcodecs opencv_ml opencv_ximgproc)

@@ -2,11 +2,14 @@
 // against the renderer's true masks: the automatic guess's IoU, strokes on one
 // shot raising the IoU of the other shots (the colour model is shared), the
 // session step's masks and report, and its bad inputs.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -102,6 +105,73 @@ TEST_F(SegmentTest, AutomaticGuessFindsThePlainObject) {
   StatusOr<cv::Mat> again = AutoSegment(input_->views[1], input_->volume, AutoSegmentOptions());
   ASSERT_TRUE(again.ok());
   EXPECT_EQ(cv::countNonZero(*again != masks[1]), 0);
+}
+
+// What the capture loop leaves for a textureless object (docs/benchmarks.md,
+// "Issue 14": `demo --object plain`): SfM finds points on the table and the
+// clutter only, and the loop's box (sides from the radius of those points) is
+// shifted off the object by 0.4 of its height, tilted 4°, holds much table and
+// cuts the object's top off; the loop does not know the support height. The
+// demo's measured box relative to the truth, in object heights H: centre
+// 0.45 off the object's axis and 0.15 above the table, sides ±0.65, top at 0.8.
+TEST_F(SegmentTest, TheLoopsLooseBoxOfATexturelessObject) {
+  const std::string dir = *root_ + "/loose_box";
+  StatusOr<segment_test::TruthMasks> truth =
+      segment_test::MakePlainSession(dir, SmallSessionOptions(320, 240, 300.0, 12, 6, 4000));
+  ASSERT_TRUE(truth.ok()) << truth.status().ToString();
+  StatusOr<SegmentInput> input = LoadSegmentInput(dir);
+  ASSERT_TRUE(input.ok()) << input.status().ToString();
+  const ObjectVolume true_volume = input->volume;
+  const double height = true_volume.box_max.z() - true_volume.box_min.z();
+  ObjectVolume loose = true_volume;
+  loose.source = "guidance (silhouettes: sides and top from the radius)";
+  loose.model_from_object =
+      true_volume.model_from_object * Eigen::AngleAxisd(4.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  loose.center = true_volume.ToModel(Eigen::Vector3d(-0.15 * height, -0.42 * height, true_volume.support_z + 0.15 * height));
+  loose.box_min = Eigen::Vector3d(-0.65, -0.65, -0.25) * height;
+  loose.box_max = Eigen::Vector3d(0.65, 0.65, 0.65) * height;
+  loose.support_z = std::numeric_limits<double>::quiet_NaN();
+  // No point on the object: only the table's and the clutter's.
+  auto on_object = [&](const Eigen::Vector3d& x) {
+    return true_volume.Contains(x, 0.05) && true_volume.ToObject(x).z() > true_volume.support_z + 0.01 * height;
+  };
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& [id, point] : input->session.model.points3D)
+    if (!on_object(point.xyz)) points.push_back(point.xyz);
+  for (SegmentView& view : input->views)
+    view.points.erase(std::remove_if(view.points.begin(), view.points.end(), on_object), view.points.end());
+  const std::optional<Eigen::Vector4d> plane = FitSupportPlane(points, loose, AutoSegmentOptions().search_margin);
+  ASSERT_TRUE(plane.has_value());
+  // The table is the world's z = 0: the fitted plane is level and at the true support height.
+  EXPECT_GT(plane->head<3>().dot(true_volume.model_from_object.col(2)), std::cos(1.0 * M_PI / 180.0));
+  EXPECT_NEAR(SupportZFromPlane(true_volume, *plane), true_volume.support_z, 0.01 * height);
+
+  // One round in the loose box, as the guess was made before: the table.
+  std::vector<cv::Mat> one_round;
+  for (const SegmentView& view : input->views) {
+    StatusOr<cv::Mat> mask = AutoSegment(view, loose, AutoSegmentOptions(), nullptr, plane);
+    ASSERT_TRUE(mask.ok()) << mask.status().ToString();
+    one_round.push_back(*mask);
+  }
+  StatusOr<AutoSegmentResult> guess = AutoSegmentShots(input->views, loose, plane, AutoSegmentOptions());
+  ASSERT_TRUE(guess.ok()) << guess.status().ToString();
+  ASSERT_EQ(guess->masks.size(), truth->masks.size());
+  double one_round_sum = 0.0, sum = 0.0, min = 1.0;
+  for (size_t v = 0; v < truth->masks.size(); ++v) {
+    one_round_sum += MaskIou(one_round[v], truth->masks[v]);
+    const double iou = MaskIou(guess->masks[v], truth->masks[v]);
+    sum += iou;
+    min = std::min(min, iou);
+  }
+  const double count = static_cast<double>(truth->masks.size());
+  std::printf("loose box, no object points: one round IoU %.3f; two rounds (carve %d voxels) mean %.3f min %.3f\n",
+              one_round_sum / count, guess->carved_voxels, sum / count, min);
+  EXPECT_TRUE(guess->box_from_masks);
+  // The carved box holds the object's middle and is tighter than the loose box.
+  EXPECT_TRUE(guess->volume.Contains(true_volume.center));
+  EXPECT_LT((guess->volume.box_max - guess->volume.box_min).prod(), 0.5 * (loose.box_max - loose.box_min).prod());
+  EXPECT_GE(sum / count, 0.90);
+  EXPECT_GE(min, 0.75);
 }
 
 TEST_F(SegmentTest, StrokesOnOneShotRaiseTheOthers) {

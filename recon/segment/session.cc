@@ -9,6 +9,7 @@
 
 #include "capture/durable_file.h"
 #include "recon/segment/mask_iou.h"
+#include "recon/segment/support.h"
 
 namespace viewsphere {
 namespace fs = std::filesystem;
@@ -57,18 +58,12 @@ StatusOr<SegmentInput> LoadSegmentInput(const std::string& session_dir) {
     }
     input.views.push_back(std::move(view));
   }
-  if (!std::isfinite(input.volume.support_z)) {
-    // The table under the object: `clean`'s plane when it ran, else the
-    // sheet of sparse points it makes (table points must not seed the object).
-    StatusOr<Eigen::Vector4d> plane =
-        ReadSupportPlane((fs::path(session_dir) / "dense" / "support_plane.json").string());
-    if (plane.ok()) {
-      input.volume.support_z = SupportZFromPlane(input.volume, *plane);
-    } else {
-      std::vector<Eigen::Vector3d> points;
-      for (const auto& [id, point] : session->model.points3D) points.push_back(point.xyz);
-      if (std::optional<double> support = EstimateSupportHeight(points, input.volume)) input.volume.support_z = *support;
-    }
+  // The table under the object (ResolveSupportPlane: object.json, `clean`'s
+  // plane, the sparse points' sheet): table points must not seed the object;
+  // seen by a shot, they are its background.
+  if (std::optional<SupportPlane> support = ResolveSupportPlane(session_dir, input.volume, session->model)) {
+    input.support_plane = support->plane;
+    if (!std::isfinite(input.volume.support_z)) input.volume.support_z = SupportZFromPlane(input.volume, support->plane);
   }
   input.session = std::move(*session);
   return input;
@@ -101,17 +96,24 @@ StatusOr<SegmentSessionReport> SegmentSession(const std::string& session_dir, co
   report.method = options.strokes_path.empty() ? "automatic" : "co-segmentation";
   const size_t n = input->views.size();
 
-  // The automatic guess of every shot.
-  std::vector<cv::Mat> masks;
+  // The automatic guess of every shot (two rounds, AutoSegmentShots).
   const auto auto_start = Clock::now();
+  say("automatic guess of " + std::to_string(n) + " shots (GrabCut in the widened box, the carve, GrabCut again)");
+  StatusOr<AutoSegmentResult> guess =
+      AutoSegmentShots(input->views, input->volume, input->support_plane, options.automatic);
+  if (!guess.ok()) return guess.status();
+  report.guess_volume = guess->volume;
+  report.box_from_masks = guess->box_from_masks;
+  say(guess->box_from_masks ? "the first masks agree on a box of " + std::to_string(guess->carved_voxels) +
+                                  " voxels: the second round segmented in it"
+                            : std::string("the first masks agree on nothing: object.json's box stays"));
+  std::vector<cv::Mat> masks = std::move(guess->masks);
   for (size_t v = 0; v < n; ++v) {
     const SegmentView& view = input->views[v];
-    AutoSegmentStats stats;
-    StatusOr<cv::Mat> mask = AutoSegment(view, input->volume, options.automatic, &stats);
-    if (!mask.ok()) return mask.status();
+    const AutoSegmentStats& stats = guess->shots[v];
     SegmentShotReport shot;
     shot.name = view.name;
-    shot.auto_object_fraction = ObjectFraction(*mask);
+    shot.auto_object_fraction = ObjectFraction(masks[v]);
     shot.object_fraction = shot.auto_object_fraction;
     shot.seed_points = stats.seed_points;
     shot.auto_seconds = stats.seconds;
@@ -121,7 +123,6 @@ StatusOr<SegmentSessionReport> SegmentSession(const std::string& session_dir, co
         (stats.box_seen ? "" : " (the object box is not in view: all background)") + " (" +
         std::to_string(stats.seconds).substr(0, 4) + " s)");
     report.shots.push_back(shot);
-    masks.push_back(std::move(*mask));
   }
   report.auto_seconds = SecondsSince(auto_start);
 
@@ -179,6 +180,12 @@ StatusOr<SegmentSessionReport> SegmentSession(const std::string& session_dir, co
                         {"object", report.object_strokes},
                         {"background", report.background_strokes},
                         {"shots", report.stroked_shots}}},
+                      {"automatic",
+                       {{"box_from_masks", report.box_from_masks},
+                        {"box_min", {report.guess_volume.box_min.x(), report.guess_volume.box_min.y(),
+                                     report.guess_volume.box_min.z()}},
+                        {"box_max", {report.guess_volume.box_max.x(), report.guess_volume.box_max.y(),
+                                     report.guess_volume.box_max.z()}}}},
                       {"options",
                        {{"grabcut_iterations", options.automatic.iterations},
                         {"box_margin", options.automatic.box_margin},

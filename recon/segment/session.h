@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,11 +30,15 @@ struct SegmentSessionOptions {
 struct SegmentInput {
   SessionModel session;
   ObjectVolume volume;
+  // The table (n.x + d = 0, model coordinates, n toward the object):
+  // ResolveSupportPlane's (object.json, `clean`'s plane, the sparse points');
+  // nullopt when none says.
+  std::optional<Eigen::Vector4d> support_plane;
   std::vector<SegmentView> views;
 };
 
-// Loads the model, the object volume and every registered shot with the
-// sparse points it observes. kNotFound for no model (what to run first) or no
+// Loads the model, the object volume, the support plane and every registered
+// shot with the sparse points it observes. kNotFound for no model (what to run first) or no
 // object.json, kCorrupt naming a shot that does not decode, kInvalidArgument
 // naming a shot whose size is not its camera's.
 StatusOr<SegmentInput> LoadSegmentInput(const std::string& session_dir);
@@ -55,6 +60,10 @@ struct SegmentShotReport {
 
 struct SegmentSessionReport {
   std::string method;  // "automatic" or "co-segmentation"
+  // The box the automatic guess came from: the one the first round's masks
+  // agree on (box_from_masks), else object.json's (AutoSegmentShots).
+  ObjectVolume guess_volume;
+  bool box_from_masks = false;
   std::string report_path;
   std::vector<SegmentShotReport> shots;
   int strokes = 0, object_strokes = 0, background_strokes = 0, stroked_shots = 0;

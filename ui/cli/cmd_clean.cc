@@ -1,6 +1,7 @@
-// `viewsphere clean SESSION [--edits edits.json]`: SESSION/dense/fused.ply ->
-// SESSION/dense/cleaned.ply, by the automatic cleanup or by replaying an edit
-// list (recon/cloud/edits.h). Progress per stage and edit goes to stderr.
+// `viewsphere clean SESSION [--edits edits.json] [--no-masks]`: SESSION/dense/fused.ply ->
+// SESSION/dense/cleaned.ply, by the automatic cleanup (after the object masks'
+// background, when SESSION/masks/ has masks) or by replaying an edit list
+// (recon/cloud/edits.h). Progress per stage and edit goes to stderr.
 #include <cstdio>
 
 #include "recon/cloud/session.h"
@@ -10,8 +11,9 @@ namespace viewsphere {
 
 void AddCleanCommand(CLI::App* app, CommandContext* context) {
   CLI::App* cmd = app->add_subcommand(
-      "clean", "Clean the dense cloud: crop to the object volume, outliers, table plane, object component; "
-               "or replay an edit list");
+      "clean", "Clean the dense cloud: the points the object masks call background (when SESSION/masks/ has "
+               "masks from `viewsphere segment`), then crop to the object volume, outliers, table plane, object "
+               "component; or replay an edit list");
   auto session = std::make_shared<std::string>();
   auto options = std::make_shared<CleanSessionOptions>();
   CleanupOptions& a = options->automatic;
@@ -19,6 +21,9 @@ void AddCleanCommand(CLI::App* app, CommandContext* context) {
   cmd->add_option("--edits", options->edits_path,
                   "Edit list JSON to replay instead of the automatic cleanup (the GUI writes it; "
                   "dense/clean_edits.json records the last run)");
+  cmd->add_flag("!--no-masks", options->use_masks,
+                "Do not use SESSION/masks/ (without --edits the masks remove the background first; an edit list "
+                "is replayed as it is)");
   cmd->add_option("--crop-margin", a.crop_margin, "Grow the object box by this fraction per side before cropping")
       ->capture_default_str();
   cmd->add_flag("!--no-crop", a.crop_to_volume, "Do not crop to the object volume");

@@ -24,6 +24,8 @@ void AddHullCommand(CLI::App* app, CommandContext* context) {
       ->capture_default_str();
   cmd->add_option("--box-margin", options->box_margin, "Grow the object box by this fraction per side")
       ->capture_default_str();
+  cmd->add_flag("!--no-support-cut", options->cut_at_support,
+                "Do not cut the hull at the support plane (the table under the object): carve below it too");
   cmd->add_flag("!--no-image-colors", options->color_from_images, "Leave the vertices grey (no colours from the shots)");
   cmd->add_flag("!--keep-inconsistent-masks", options->drop_inconsistent_masks,
                 "Carve with every mask, even one the other views contradict (it is still named)");
@@ -59,6 +61,9 @@ void AddHullCommand(CLI::App* app, CommandContext* context) {
                   100.0 * m.check.cut_fraction, m.left_out ? "left out" : "kept");
     std::printf("%d views, depth %d (cell %.4g model units): volume %.6g model units^3, carved in %.2f s\n",
                 report->views, options->hull.max_depth, report->cell_size, report->volume, report->stats.seconds);
+    if (!report->support_source.empty())
+      std::printf("cut at the support plane (from %s): z = %.4g model units from the object centre\n",
+                  report->support_source.c_str(), report->support_z);
     if (report->photo)
       std::printf("photo hull: %lld cells carved in %d sweeps (%.2f s): volume %.6g -> %.6g; visual hull -> %s\n",
                   static_cast<long long>(report->photo_stats.carved), report->photo_stats.sweeps,

@@ -15,6 +15,7 @@
 #include "capture/stats.h"
 #include "recon/cloud/cleanup.h"
 #include "recon/cloud/ply.h"
+#include "recon/cloud/session.h"
 #include "recon/measure/measure.h"
 #include "recon/sfm/session_model.h"
 #include "ui/gui/figures.h"
@@ -135,6 +136,10 @@ StatusOr<ModelLayers> LoadModelLayers(const std::string& session_dir) {
   layers.model = std::move(loaded->model);
   layers.volume = loaded->volume;
   layers.image_paths = std::move(loaded->image_paths);
+  // Once per load: every replay and edit on the screen uses them.
+  StatusOr<SessionMasks> masks = ReadSessionMasks(session_dir, layers.model);
+  if (masks.ok()) layers.masks = std::move(*masks);
+  else layers.notes.push_back("masks not used: " + masks.status().message());
   const fs::path session(session_dir);
   std::error_code ec;
   const fs::path fused = session / "dense/fused.ply";
@@ -225,6 +230,7 @@ Status ModelScreen::Reload() {
         EditContext context;
         context.model = &layers_.model;
         context.volume = layers_.volume ? &*layers_.volume : nullptr;
+        context.masks = layers_.masks.empty() ? nullptr : &layers_.masks;
         for (const CloudEdit& edit : *edits) {
           StatusOr<size_t> applied = editor_->Apply(edit, context);
           if (!applied.ok()) {
@@ -413,6 +419,7 @@ void ModelScreen::ApplyEdit(const CloudEdit& edit) {
   EditContext context;
   context.model = &layers_.model;
   context.volume = layers_.volume ? &*layers_.volume : nullptr;
+  context.masks = layers_.masks.empty() ? nullptr : &layers_.masks;
   StatusOr<size_t> removed = editor_->Apply(edit, context);
   if (!removed.ok()) {
     message_ = EditName(edit) + " failed: " + removed.status().message();
@@ -462,10 +469,14 @@ void ModelScreen::StartStep(const std::string& step) {
     if (step == "photo-hull") args.push_back("--photo");
     if (layers_.fused) args.push_back("--fill");
   } else if (step == "clean") {
-    // The editor's list, with the automatic cleanup when nothing was edited by hand.
+    // The editor's list, with the automatic cleanup when nothing was edited by
+    // hand: after the masks' background when there are masks, as the CLI does.
     if (editor_ && editor_->Edits().empty()) {
       const std::string path = (fs::path(layers_.session_dir) / "dense/edits.json").string();
-      if (Status written = WriteEditList(path, {AutomaticEdit()}); !written.ok()) {
+      std::vector<CloudEdit> automatic;
+      if (!layers_.masks.empty()) automatic.push_back(MaskEdit());
+      automatic.push_back(AutomaticEdit());
+      if (Status written = WriteEditList(path, automatic); !written.ok()) {
         message_ = written.message();
         return;
       }
@@ -491,17 +502,28 @@ void ModelScreen::StartStep(const std::string& step) {
     args = {"segment", layers_.session_dir, "--scribbles", ScribblesPath()};
   }
   const Status started = steps_->Start(args);
-  message_ = started.ok() ? args.front() + (args.size() > 2 && args[2] == "--scribbles" ? " with strokes" : "") +
-                                " started"
-                          : started.message();
+  if (!started.ok()) {
+    message_ = started.message();
+    return;
+  }
+  // Both hulls run `hull`: the screen names the one asked for.
+  step_label_ = step == "photo-hull" ? "photo hull" : args.front();
+  message_ = step_label_ + (args.size() > 2 && args[2] == "--scribbles" ? " with strokes" : "") + " started";
 }
 
 void ModelScreen::OnStepFinished() {
   const StepProgress progress = steps_->progress();
   const Status outcome = progress.outcome.value_or(Status::Ok());
-  message_ = progress.step + (outcome.ok() ? " done in " + Fixed(progress.elapsed_s, 1) + " s"
-                                           : " did not finish: " + outcome.message());
-  if (!outcome.ok()) return;
+  const std::string name = step_label_.empty() ? progress.step : step_label_;
+  message_ = name + (outcome.ok() ? " done in " + Fixed(progress.elapsed_s, 1) + " s"
+                                  : " did not finish: " + outcome.message());
+  if (!outcome.ok()) {
+    // The child names the missing mask; the screen says which button makes them.
+    if (progress.step == "hull" && outcome.message().find("/masks/") != std::string::npos &&
+        outcome.message().find(" is missing") != std::string::npos)
+      message_ += "; run Segment (or Segment with strokes) first: it writes SESSION/masks";
+    return;
+  }
   // What the step wrote replaces what is shown; the tools keep their place.
   const ModelLayer shown = layer_;
   const OrbitView view = orbit_;
@@ -515,7 +537,11 @@ void ModelScreen::OnStepFinished() {
   orbit_ = view;
   layer_ = shown;
   if (progress.step == "dense") layer_ = ModelLayer::kDense;
-  if ((progress.step == "mesh" || progress.step == "hull") && layers_.mesh) layer_ = ModelLayer::kMesh;
+  if ((progress.step == "mesh" || progress.step == "hull") && layers_.mesh) {
+    layer_ = ModelLayer::kMesh;
+    message_ += "; the mesh layer shows " + layers_.mesh_source + " (" + std::to_string(layers_.mesh->vertices_.size()) +
+                " vertices)";
+  }
 }
 
 void ModelScreen::HandleViewport(const GuiInput& input, const Eigen::AlignedBox2d& viewport) {

@@ -50,6 +50,8 @@ struct ModelLayers {
   std::shared_ptr<const open3d::geometry::TriangleMesh> mesh;   // mesh/mesh.ply, else hull/hull.ply
   std::string mesh_source;                // which of the two ("" = none)
   std::map<image_id_t, std::string> image_paths;  // every registered shot's file (the shots view)
+  // SESSION/masks/<name>.png of the model images (keep_masks edits; empty without masks).
+  SessionMasks masks;
   std::optional<ScaleEstimate> scale;     // measure.json's scale
   // measure.json's dimensions (width, depth, height), mm, when measured with a scale.
   std::optional<Eigen::Vector3d> dimensions_mm;
@@ -280,6 +282,7 @@ class ModelScreen {
   std::string strokes_note_;           // what was wrong with the strokes file at Open
   std::unique_ptr<StepRunner> steps_;
   int steps_seen_ = 0;  // finished steps already reloaded
+  std::string step_label_;  // the step running or last run, as the screen names it ("photo hull")
   std::string message_;
 };
 

@@ -5,12 +5,16 @@
 // replayed by `viewsphere clean --edits`, the two-point measure against the
 // true distance, and the steps with progress and Cancel. On a rendered
 // session of the plain object: the shots view (the shot fitted, strokes by
-// mouse on its pixels, scribbles.json) and Segment with strokes through the
-// real `viewsphere segment`.
+// mouse on its pixels, scribbles.json), Segment with strokes through the
+// real `viewsphere segment`, the masks' keep_masks edit as `clean` applies it,
+// and Hull, Photo hull and Measure by their buttons (the mesh layer reloaded,
+// a missing mask said, the object's height).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <random>
 #include <regex>
 #include <set>
 #include <thread>
@@ -21,6 +25,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <open3d/geometry/PointCloud.h>
+#include <open3d/geometry/TriangleMesh.h>
 
 #include "fixtures/synthetic_session.h"
 #include "recon/cloud/ply.h"
@@ -629,6 +634,23 @@ class ShotsViewTest : public ::testing::Test {
     }
     return drawn;
   }
+  // The renderer's masks as SESSION/masks/<shot>.png, as segment writes them.
+  void WriteTruthMasks() {
+    fs::create_directories(dir_ + "/masks");
+    for (size_t v = 0; v < truth_->names.size(); ++v)
+      ASSERT_TRUE(cv::imwrite(dir_ + "/masks/" + truth_->names[v] + ".png", truth_->masks[v])) << truth_->names[v];
+  }
+  // Clicks the step's button and waits for the child: its outcome, after the
+  // frame that shows what the step wrote.
+  static Status RunStepButton(ModelScreen* screen, const std::string& label) {
+    const int before = screen->steps().progress().finished;
+    ClickButton(screen, label);
+    EXPECT_TRUE(screen->steps().running() || screen->steps().progress().finished == before + 1)
+        << label << ": " << screen->message();
+    const Status outcome = const_cast<StepRunner&>(screen->steps()).Wait();
+    Keys(screen, "");
+    return outcome;
+  }
 
   static std::string* root_;
   static segment_test::TruthMasks* truth_;
@@ -827,6 +849,160 @@ TEST_F(ShotsViewTest, SegmentWithStrokesRunsTheStepAndEveryShotShowsItsNewMask) 
   EXPECT_EQ(j["shots"]["image_rect"], nlohmann::json({0.0, 0.0, 960.0, 720.0}));
 }
 
+// Hull and Photo hull from the window, on the renderer's masks: the real
+// `viewsphere hull` (and `hull --photo`) runs, and the mesh layer shows what
+// it wrote, vertex for vertex, once each step ends.
+TEST_F(ShotsViewTest, HullAndPhotoHullFromTheButtonsShowTheirNewMesh) {
+  WriteTruthMasks();
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  EXPECT_FALSE(screen->layers().mesh);
+  EXPECT_EQ(screen->layer(), ModelLayer::kSparse);
+
+  const auto started = std::chrono::steady_clock::now();
+  Status outcome = RunStepButton(screen.get(), "Hull");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  RecordProperty("hull_s",
+                 std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count()));
+  EXPECT_NE(screen->message().find("hull done"), std::string::npos) << screen->message();
+  ASSERT_TRUE(fs::is_regular_file(dir_ + "/hull/hull.ply"));
+  ASSERT_TRUE(fs::is_regular_file(dir_ + "/hull/hull.json"));
+  nlohmann::json report = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/hull/hull.json"));
+  EXPECT_EQ(report["views"], 18);
+  EXPECT_TRUE(report["photo"].is_null()) << report["photo"].dump();
+  EXPECT_FALSE(fs::exists(dir_ + "/hull/visual_hull.ply"));
+  StatusOr<open3d::geometry::TriangleMesh> hull = ReadMeshPly(dir_ + "/hull/hull.ply");
+  ASSERT_TRUE(hull.ok()) << hull.status().ToString();
+  ASSERT_GT(hull->vertices_.size(), 100u);
+  // The mesh layer is the hull, shown: every vertex of the file drawn.
+  ASSERT_TRUE(screen->layers().mesh);
+  EXPECT_EQ(screen->layers().mesh_source, "hull/hull.ply");
+  EXPECT_EQ(screen->layers().mesh->vertices_, hull->vertices_);
+  EXPECT_EQ(screen->layer(), ModelLayer::kMesh);
+  EXPECT_EQ(screen->points_drawn(), hull->vertices_.size());
+  EXPECT_NE(screen->message().find("hull/hull.ply"), std::string::npos) << screen->message();
+  const std::shared_ptr<const open3d::geometry::TriangleMesh> visual = screen->layers().mesh;
+
+  outcome = RunStepButton(screen.get(), "Photo hull");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  EXPECT_NE(screen->message().find("photo hull done"), std::string::npos) << screen->message();
+  report = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/hull/hull.json"));
+  ASSERT_TRUE(report["photo"].is_object()) << report.dump(1);
+  EXPECT_GE(report["photo"]["sweeps"].get<int>(), 1);
+  EXPECT_TRUE(report["fill"].is_null());  // no dense cloud to fill
+  // `hull --photo` keeps the visual hull aside: it is the mesh shown before.
+  StatusOr<open3d::geometry::TriangleMesh> kept = ReadMeshPly(dir_ + "/hull/visual_hull.ply");
+  ASSERT_TRUE(kept.ok()) << kept.status().ToString();
+  EXPECT_EQ(kept->vertices_, visual->vertices_);
+  StatusOr<open3d::geometry::TriangleMesh> photo = ReadMeshPly(dir_ + "/hull/hull.ply");
+  ASSERT_TRUE(photo.ok()) << photo.status().ToString();
+  ASSERT_GT(photo->vertices_.size(), 100u);
+  // The screen reloaded: a new mesh, the photo hull's, vertex for vertex.
+  ASSERT_TRUE(screen->layers().mesh);
+  EXPECT_NE(screen->layers().mesh.get(), visual.get());
+  EXPECT_EQ(screen->layers().mesh->vertices_, photo->vertices_);
+  EXPECT_EQ(screen->layer(), ModelLayer::kMesh);
+  EXPECT_EQ(screen->points_drawn(), photo->vertices_.size());
+  RecordProperty("hull_vertices", std::to_string(visual->vertices_.size()));
+  RecordProperty("photo_hull_vertices", std::to_string(photo->vertices_.size()));
+  RecordProperty("photo_cells_carved", report["photo"]["carved"].dump());
+}
+
+// Hull before Segment: the child's error is on the screen (the missing mask,
+// named), and what the session held before is untouched.
+TEST_F(ShotsViewTest, HullWithoutMasksShowsTheChildsErrorAndKeepsWhatWasSaved) {
+  // A dense cloud and a cleaned one (the sparse points), as earlier steps leave them.
+  StatusOr<SessionModel> session = LoadSessionModel(dir_, SessionModelNeeds{2, false, "test"});
+  ASSERT_TRUE(session.ok()) << session.status().ToString();
+  open3d::geometry::PointCloud fused, cleaned;
+  for (const auto& [id, point] : session->model.points3D) {
+    fused.points_.push_back(point.xyz);
+    fused.colors_.emplace_back(point.rgb[0] / 255.0, point.rgb[1] / 255.0, point.rgb[2] / 255.0);
+    if (fused.points_.size() % 2 == 0) {
+      cleaned.points_.push_back(point.xyz);
+      cleaned.colors_.push_back(fused.colors_.back());
+    }
+  }
+  ASSERT_GT(fused.points_.size(), 100u);
+  fs::create_directories(dir_ + "/dense");
+  ASSERT_TRUE(WriteCloudPly(dir_ + "/dense/fused.ply", fused).ok());
+  ASSERT_TRUE(WriteCloudPly(dir_ + "/dense/cleaned.ply", cleaned).ok());
+  const std::string fused_bytes = viewsphere_test::ReadText(dir_ + "/dense/fused.ply");
+  const std::string cleaned_bytes = viewsphere_test::ReadText(dir_ + "/dense/cleaned.ply");
+  const auto fused_time = fs::last_write_time(dir_ + "/dense/fused.ply");
+  const auto cleaned_time = fs::last_write_time(dir_ + "/dense/cleaned.ply");
+  ASSERT_FALSE(fs::exists(dir_ + "/masks"));
+
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  ASSERT_TRUE(screen->layers().fused);
+  const ModelLayer shown = screen->layer();
+  const Status outcome = RunStepButton(screen.get(), "Hull");
+  EXPECT_FALSE(outcome.ok());
+  // The screen says the step failed and why: the first shot's mask, by path.
+  const std::string& message = screen->message();
+  RecordProperty("message", message);
+  EXPECT_NE(message.find("hull did not finish"), std::string::npos) << message;
+  EXPECT_NE(message.find(dir_ + "/masks/" + truth_->names[0] + ".png is missing"), std::string::npos) << message;
+  EXPECT_NE(message.find("Segment"), std::string::npos) << message;
+  // Nothing written, nothing lost, the screen as it was.
+  EXPECT_FALSE(fs::exists(dir_ + "/hull"));
+  EXPECT_FALSE(fs::exists(dir_ + "/dense/filled.ply"));
+  EXPECT_EQ(viewsphere_test::ReadText(dir_ + "/dense/fused.ply"), fused_bytes);
+  EXPECT_EQ(viewsphere_test::ReadText(dir_ + "/dense/cleaned.ply"), cleaned_bytes);
+  EXPECT_EQ(fs::last_write_time(dir_ + "/dense/fused.ply"), fused_time);
+  EXPECT_EQ(fs::last_write_time(dir_ + "/dense/cleaned.ply"), cleaned_time);
+  ASSERT_TRUE(screen->layers().fused);
+  EXPECT_EQ(screen->layers().fused->points_.size(), fused.points_.size());
+  EXPECT_EQ(screen->layer(), shown);
+  EXPECT_FALSE(screen->layers().mesh);
+  // The panel shows the message: the frame is drawn and the next step starts.
+  EXPECT_FALSE(screen->steps().running());
+}
+
+// The silhouette chain from the window, no strokes: Segment (the automatic
+// masks), Hull, Mesh (the hull's own mesh: there is no dense cloud), Measure
+// (the EXIF scale the synthetic shots carry, on the hull as measure takes it
+// without a cleaned cloud): the object's height.
+TEST_F(ShotsViewTest, SegmentHullMeshAndMeasureFromTheWindowGiveTheObjectsHeight) {
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  EXPECT_FALSE(screen->layers().dimensions_mm);
+  Status outcome = RunStepButton(screen.get(), "Segment");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  EXPECT_NE(screen->message().find("segment done"), std::string::npos) << screen->message();
+  EXPECT_EQ(nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/masks/segment.json"))["method"], "automatic");
+  outcome = RunStepButton(screen.get(), "Hull");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  ASSERT_TRUE(screen->layers().mesh);
+  EXPECT_EQ(screen->layers().mesh_source, "hull/hull.ply");
+  EXPECT_EQ(screen->layer(), ModelLayer::kMesh);
+  // Mesh without a dense cloud: the hull's own watertight mesh becomes the session's mesh.
+  const size_t hull_vertices = screen->layers().mesh->vertices_.size();
+  outcome = RunStepButton(screen.get(), "Mesh");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  ASSERT_TRUE(fs::exists(dir_ + "/mesh/mesh.ply"));
+  ASSERT_TRUE(screen->layers().mesh);
+  EXPECT_EQ(screen->layers().mesh_source, "mesh/mesh.ply");
+  EXPECT_EQ(screen->layers().mesh->vertices_.size(), hull_vertices);
+  outcome = RunStepButton(screen.get(), "Measure");
+  ASSERT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  EXPECT_NE(screen->message().find("measure done"), std::string::npos) << screen->message();
+  const nlohmann::json measured = nlohmann::json::parse(viewsphere_test::ReadText(dir_ + "/measure.json"));
+  EXPECT_EQ(measured["points_source"], "hull/hull.ply") << measured.dump(1);
+  // The screen reloaded measure.json: its scale and the dimensions in the panel.
+  ASSERT_TRUE(screen->layers().scale.has_value()) << screen->message();
+  ASSERT_TRUE(screen->layers().dimensions_mm.has_value()) << screen->message();
+  const double height_mm = screen->layers().dimensions_mm->z();
+  const double true_mm = truth_->object_dimensions_mm.z();
+  RecordProperty("height_mm", std::to_string(height_mm));
+  RecordProperty("true_height_mm", std::to_string(true_mm));
+  std::printf("window chain: height %.1f mm (true %.1f), width %.1f, depth %.1f (true %.1f x %.1f)\n", height_mm,
+              true_mm, screen->layers().dimensions_mm->x(), screen->layers().dimensions_mm->y(),
+              truth_->object_dimensions_mm.x(), truth_->object_dimensions_mm.y());
+  EXPECT_NEAR(height_mm / true_mm, 1.0, 0.05);
+}
+
 // A strokes file the screen cannot read is said, and kept aside (not
 // overwritten) when the first new stroke is saved.
 TEST_F(ShotsViewTest, ADamagedStrokesFileIsKeptAsideNotOverwritten) {
@@ -878,6 +1054,69 @@ TEST_F(ShotsViewTest, TheGuiCommandsScriptDrawsAStrokeInTheShotsView) {
   EXPECT_EQ((*saved)[0].width_px, 11.0);
   ASSERT_EQ((*saved)[0].points.size(), 3u);
   EXPECT_LT(((*saved)[0].points[2] - Eigen::Vector2d(50.0, 20.0)).norm(), 1e-4);
+}
+
+// The masks feed the window's cleanup as they feed `viewsphere clean`: an
+// edit list with keep_masks replays on the screen to the CLI's cloud, and
+// Clean with nothing edited runs keep_masks before the automatic cleanup.
+TEST_F(ShotsViewTest, KeepMasksReplaysInTheWindowAsOnTheCli) {
+  WriteTruthMasks();
+  // A dense cloud: the sparse points and as many seeded points in the air
+  // around them (the background the masks remove).
+  StatusOr<SessionModel> session = LoadSessionModel(dir_, SessionModelNeeds{2, false, "test"});
+  ASSERT_TRUE(session.ok()) << session.status().ToString();
+  open3d::geometry::PointCloud fused;
+  Eigen::AlignedBox3d box;
+  for (const auto& [id, point] : session->model.points3D) {
+    fused.points_.push_back(point.xyz);
+    fused.colors_.emplace_back(point.rgb[0] / 255.0, point.rgb[1] / 255.0, point.rgb[2] / 255.0);
+    box.extend(point.xyz);
+  }
+  const size_t sparse = fused.points_.size();
+  ASSERT_GT(sparse, 100u);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (size_t i = 0; i < sparse; ++i) {
+    const Eigen::Vector3d offset(u(rng), u(rng), u(rng));
+    fused.points_.push_back(box.center() + box.sizes().cwiseProduct(offset));
+    fused.colors_.emplace_back(0.5, 0.5, 0.5);
+  }
+  fs::create_directories(dir_ + "/dense");
+  ASSERT_TRUE(WriteCloudPly(dir_ + "/dense/fused.ply", fused).ok());
+  ASSERT_TRUE(WriteEditList(dir_ + "/dense/edits.json", {MaskEdit()}).ok());
+
+  std::unique_ptr<ModelScreen> screen = Open();
+  ASSERT_TRUE(screen);
+  EXPECT_EQ(screen->layers().masks.size(), truth_->names.size());
+  ASSERT_TRUE(screen->editor());
+  ASSERT_EQ(screen->editor()->applied().size(), 1u) << ::testing::PrintToString(screen->layers().notes);
+  const size_t on_screen = screen->editor()->num_points();
+  std::printf("keep_masks in the window: %zu of %zu points kept\n", on_screen, fused.points_.size());
+  // It did remove points and kept some (the air seen by two shots or more
+  // goes, the table and the rest of the scene's sparse points partly stay).
+  EXPECT_LT(on_screen, fused.points_.size() * 9 / 10);
+  EXPECT_GT(on_screen, sparse / 4);
+  const viewsphere_test::RunResult r = viewsphere_test::RunViewsphere(
+      {"clean", dir_, "--edits", dir_ + "/dense/edits.json"}, viewsphere_test::WithTimeout(120));
+  ASSERT_EQ(r.exit_code, 0) << viewsphere_test::Describe(r);
+  StatusOr<open3d::geometry::PointCloud> cleaned = ReadCloudPly(dir_ + "/dense/cleaned.ply");
+  ASSERT_TRUE(cleaned.ok()) << cleaned.status().ToString();
+  EXPECT_EQ(cleaned->points_.size(), on_screen);
+
+  // Nothing edited: Clean writes [keep_masks, automatic] for the step.
+  fs::remove(dir_ + "/dense/edits.json");
+  fs::remove(dir_ + "/dense/clean_edits.json");
+  screen = Open();
+  ASSERT_TRUE(screen);
+  ASSERT_TRUE(screen->editor());
+  ASSERT_TRUE(screen->editor()->Edits().empty());
+  const Status outcome = RunStepButton(screen.get(), "Save edits + Clean [s]");
+  EXPECT_TRUE(outcome.ok()) << outcome.ToString() << " " << screen->steps().progress().last_line;
+  StatusOr<std::vector<CloudEdit>> written = ReadEditList(dir_ + "/dense/edits.json");
+  ASSERT_TRUE(written.ok()) << written.status().ToString();
+  ASSERT_EQ(written->size(), 2u);
+  EXPECT_EQ(EditName((*written)[0]), "keep_masks");
+  EXPECT_EQ(EditName((*written)[1]), "automatic");
 }
 
 TEST(StepRunnerTest, ProgressLinesGiveTheFraction) {
