@@ -48,6 +48,22 @@ std::string ReadBytes(const std::string& path) {
   return out.str();
 }
 
+// Labels of the points of `cloud`, each matched to its point of `input`
+// (the cleanup only removes points: every point is one of the input's).
+std::vector<PointLabel> LabelsOfInput(const testing_util::LabelledCloud& input,
+                                      const open3d::geometry::PointCloud& cloud) {
+  open3d::geometry::KDTreeFlann tree(input.cloud);
+  std::vector<PointLabel> labels;
+  std::vector<int> index;
+  std::vector<double> squared;
+  for (const Eigen::Vector3d& p : cloud.points_) {
+    EXPECT_EQ(tree.SearchKNN(p, 1, index, squared), 1);
+    EXPECT_LT(squared[0], 1e-10);  // float rounding only
+    labels.push_back(input.labels[index[0]]);
+  }
+  return labels;
+}
+
 class CloudE2ETest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -75,16 +91,7 @@ class CloudE2ETest : public ::testing::Test {
   }
   // Labels of the points of `cloud` (each matched to its input point).
   static std::vector<PointLabel> LabelsOf(const open3d::geometry::PointCloud& cloud) {
-    open3d::geometry::KDTreeFlann tree(input_->cloud);
-    std::vector<PointLabel> labels;
-    std::vector<int> index;
-    std::vector<double> squared;
-    for (const Eigen::Vector3d& p : cloud.points_) {
-      EXPECT_EQ(tree.SearchKNN(p, 1, index, squared), 1);
-      EXPECT_LT(squared[0], 1e-10);  // float rounding only
-      labels.push_back(input_->labels[index[0]]);
-    }
-    return labels;
+    return LabelsOfInput(*input_, cloud);
   }
   static std::string* root_;
   static std::string* session_;
@@ -279,16 +286,7 @@ class CloudMasksE2ETest : public ::testing::Test {
   }
   // Labels of the points of `cloud` (each matched to its input point).
   static std::vector<PointLabel> LabelsOf(const open3d::geometry::PointCloud& cloud) {
-    open3d::geometry::KDTreeFlann tree(input_->cloud);
-    std::vector<PointLabel> labels;
-    std::vector<int> index;
-    std::vector<double> squared;
-    for (const Eigen::Vector3d& p : cloud.points_) {
-      EXPECT_EQ(tree.SearchKNN(p, 1, index, squared), 1);
-      EXPECT_LT(squared[0], 1e-10);
-      labels.push_back(input_->labels[index[0]]);
-    }
-    return labels;
+    return LabelsOfInput(*input_, cloud);
   }
   static size_t Count(const std::vector<PointLabel>& labels, PointLabel label) {
     return std::count(labels.begin(), labels.end(), label);
