@@ -3,7 +3,8 @@
 # ceramic dinosaur on black) through the silhouette chain, from the command
 # line: its ground-truth K, R, t written as a COLMAP text model, `replay
 # --poses` (cameras kept fixed, metric), `segment` (automatic masks), `hull`
-# (visual hull) and `hull --photo`, each followed by `measure`; prints the
+# (visual hull) and `hull --photo`, each followed by `measure`, then `mesh`
+# (the hull's own mesh: there is no dense cloud); prints the
 # masks' IoU against the dataset's own silhouette recipe (bench_segment) and
 # the measured size against the dataset's bounding box.
 #   bench/dino_chain.sh [BUILD_DIR] [WORK_DIR]
@@ -35,6 +36,9 @@ cp "$work/session/hull/hull.json" "$work/hull_visual.json"
 step photo_hull "$vs" hull "$work/session" --depth 7 --photo
 step measure "$vs" measure "$work/session" --json
 cp "$work/measure.out" "$work/measure_photo.json"
+step mesh "$vs" mesh "$work/session"
+grep -hE "cut at the support plane" "$work/hull.out" | sed 's/^/  visual hull: /' || true
+grep -hE "^mesh|hull" "$work/mesh.out" | head -3 | sed 's/^/  mesh: /'
 grep -E "shots registered" "$work/replay.out" | sed 's/^/  /'
 "$build/bench/bench_segment" --views 2 --width 160 --height 120 --dino-session "$work/session" 2>/dev/null |
   grep -E "^\| (masks|---|dinoSparseRing)" | sed 's/^/  /'

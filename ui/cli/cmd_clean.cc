@@ -44,22 +44,14 @@ void AddCleanCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("!--no-components", a.keep_central_components, "Keep every connected component");
   cmd->add_option("--seed", a.seed, "RANSAC seed")->capture_default_str();
   cmd->callback([context, session, options] {
-    auto lock = LockSessionForWriting(*session);
-    if (!lock.ok()) {
-      context->exit_code = ReportError(lock.status());
-      return;
-    }
-    StatusOr<CleanSessionReport> report = CleanSession(*session, *options, [](const std::string& line) {
-      std::fprintf(stderr, "clean: %s\n", line.c_str());
-    });
-    if (!report.ok()) {
-      context->exit_code = ReportError(report.status());
-      return;
-    }
-    for (const auto& [name, count] : report->removed) std::printf("removed %-22s %zu\n", name.c_str(), count);
-    std::printf("kept %zu of %zu points -> %s (edits: %s)\n", report->output_points, report->input_points,
-                report->output_path.c_str(), report->edits_path.c_str());
-    context->exit_code = 0;
+    RunSessionStep(
+        context, *session, "clean", options->Check(),
+        [&](const auto& progress) { return CleanSession(*session, *options, progress); },
+        [&](const CleanSessionReport& report) {
+          for (const auto& [name, count] : report.removed) std::printf("removed %-22s %zu\n", name.c_str(), count);
+          std::printf("kept %zu of %zu points -> %s (edits: %s)\n", report.output_points, report.input_points,
+                      report.output_path.c_str(), report.edits_path.c_str());
+        });
   });
 }
 

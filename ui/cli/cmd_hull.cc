@@ -40,44 +40,37 @@ void AddHullCommand(CLI::App* app, CommandContext* context) {
                 "Fill the holes of the dense cloud (dense/cleaned.ply, else fused.ply) with plausible points in the "
                 "hull's shell -> SESSION/dense/filled.ply");
   cmd->callback([context, session, options] {
-    if (Status check = options->Check(); !check.ok()) {
-      context->exit_code = ReportError(check);
-      return;
-    }
-    auto lock = LockSessionForWriting(*session);
-    if (!lock.ok()) {
-      context->exit_code = ReportError(lock.status());
-      return;
-    }
-    StatusOr<HullSessionReport> report = HullSession(*session, *options, [](const std::string& line) {
-      std::fprintf(stderr, "hull: %s\n", line.c_str());
-    });
-    if (!report.ok()) {
-      context->exit_code = ReportError(report.status());
-      return;
-    }
-    for (const InconsistentMask& m : report->inconsistent_masks)
-      std::printf("inconsistent mask: %s calls %.0f %% of the other views' hull background (%s)\n", m.check.name.c_str(),
-                  100.0 * m.check.cut_fraction, m.left_out ? "left out" : "kept");
-    std::printf("%d views, depth %d (cell %.4g model units): volume %.6g model units^3, carved in %.2f s\n",
-                report->views, options->hull.max_depth, report->cell_size, report->volume, report->stats.seconds);
-    if (!report->support_source.empty())
-      std::printf("cut at the support plane (from %s): z = %.4g model units from the object centre\n",
-                  report->support_source.c_str(), report->support_z);
-    if (report->photo)
-      std::printf("photo hull: %lld cells carved in %d sweeps (%.2f s): volume %.6g -> %.6g; visual hull -> %s\n",
-                  static_cast<long long>(report->photo_stats.carved), report->photo_stats.sweeps,
-                  report->photo_stats.seconds, report->photo_stats.volume_before, report->photo_stats.volume_after,
-                  report->visual_hull_path.c_str());
-    std::printf("mesh: %zu vertices (%zu coloured from the shots), %zu triangles, %s, %.2f s -> %s\n",
-                report->vertices, report->colored_from_images, report->triangles,
-                report->watertight ? "watertight" : "NOT watertight", report->mesh_seconds, report->mesh_path.c_str());
-    if (report->fill)
-      std::printf("fill: %lld plausible points of %lld candidates added to %lld dense points (%.2f s) -> %s (%lld points)\n",
-                  static_cast<long long>(report->fill_stats.plausible), static_cast<long long>(report->fill_stats.candidates),
-                  static_cast<long long>(report->fill_stats.dense_points), report->fill_stats.seconds,
-                  report->filled_path.c_str(), static_cast<long long>(report->fill_stats.merged_points));
-    context->exit_code = 0;
+    RunSessionStep(
+        context, *session, "hull", options->Check(),
+        [&](const auto& progress) { return HullSession(*session, *options, progress); },
+        [&](const HullSessionReport& report) {
+          for (const InconsistentMask& m : report.inconsistent_masks)
+            std::printf("inconsistent mask: %s calls %.0f %% of the other views' hull background (%s)\n",
+                        m.check.name.c_str(), 100.0 * m.check.cut_fraction, m.left_out ? "left out" : "kept");
+          std::printf("%d views, depth %d (cell %.4g model units): volume %.6g model units^3, carved in %.2f s\n",
+                      report.views, options->hull.max_depth, report.cell_size, report.volume, report.stats.seconds);
+          if (!report.support_source.empty())
+            std::printf(
+                "cut at the support plane (from %s), %.4g model units from the object centre along its normal\n",
+                report.support_source.c_str(), report.support_z);
+          if (report.photo)
+            std::printf("photo hull: %lld cells carved in %d sweeps (%.2f s): volume %.6g -> %.6g; visual hull -> %s\n",
+                        static_cast<long long>(report.photo_stats.carved), report.photo_stats.sweeps,
+                        report.photo_stats.seconds, report.photo_stats.volume_before, report.photo_stats.volume_after,
+                        report.visual_hull_path.c_str());
+          std::printf("mesh: %zu vertices (%zu coloured from the shots), %zu triangles, %s, %.2f s -> %s\n",
+                      report.vertices, report.colored_from_images, report.triangles,
+                      report.watertight ? "watertight" : "NOT watertight", report.mesh_seconds,
+                      report.mesh_path.c_str());
+          if (report.fill)
+            std::printf(
+                "fill: %lld plausible points of %lld candidates added to %lld dense points (%.2f s) -> %s (%lld "
+                "points)\n",
+                static_cast<long long>(report.fill_stats.plausible),
+                static_cast<long long>(report.fill_stats.candidates),
+                static_cast<long long>(report.fill_stats.dense_points), report.fill_stats.seconds,
+                report.filled_path.c_str(), static_cast<long long>(report.fill_stats.merged_points));
+        });
   });
 }
 

@@ -25,32 +25,23 @@ void AddMeshCommand(CLI::App* app, CommandContext* context) {
   cmd->add_flag("!--no-image-colors", options->color_from_images, "Colour vertices from the cloud only");
   cmd->add_option("--threads", options->threads, "Threads (0 = all cores)")->capture_default_str();
   cmd->callback([context, session, options] {
-    auto lock = LockSessionForWriting(*session);
-    if (!lock.ok()) {
-      context->exit_code = ReportError(lock.status());
-      return;
-    }
-    StatusOr<MeshSessionReport> report = MeshSession(*session, *options, [](const std::string& line) {
-      std::fprintf(stderr, "mesh: %s\n", line.c_str());
-    });
-    if (!report.ok()) {
-      context->exit_code = ReportError(report.status());
-      return;
-    }
-    const MeshReport& m = report->mesh;
-    if (report->from_hull) {
-      std::printf("no dense cloud: the hull's surface (%zu triangles, %s) -> %s\n", m.triangles,
-                  report->input_path.c_str(), report->output_path.c_str());
-      context->exit_code = 0;
-      return;
-    }
-    std::printf("from %s\n", report->input_path.c_str());
-    std::printf("%zu points%s -> %zu vertices, %zu triangles (poisson %zu, trimmed %zu, cropped %zu) in %.1f s\n",
-                m.input_points, m.normals_estimated ? " (normals estimated)" : "", m.vertices, m.triangles,
-                m.poisson_vertices, m.trimmed_vertices, m.cropped_vertices, m.poisson_seconds);
-    std::printf("colours: %zu vertices from the images, %zu from the cloud -> %s\n", m.colored_from_images,
-                m.colored_from_cloud, report->output_path.c_str());
-    context->exit_code = 0;
+    RunSessionStep(
+        context, *session, "mesh", options->Check(),
+        [&](const auto& progress) { return MeshSession(*session, *options, progress); },
+        [&](const MeshSessionReport& report) {
+          const MeshReport& m = report.mesh;
+          if (report.from_hull) {
+            std::printf("no dense cloud: the hull's surface (%zu triangles, %s) -> %s\n", m.triangles,
+                        report.input_path.c_str(), report.output_path.c_str());
+            return;
+          }
+          std::printf("from %s\n", report.input_path.c_str());
+          std::printf("%zu points%s -> %zu vertices, %zu triangles (poisson %zu, trimmed %zu, cropped %zu) in %.1f s\n",
+                      m.input_points, m.normals_estimated ? " (normals estimated)" : "", m.vertices, m.triangles,
+                      m.poisson_vertices, m.trimmed_vertices, m.cropped_vertices, m.poisson_seconds);
+          std::printf("colours: %zu vertices from the images, %zu from the cloud -> %s\n", m.colored_from_images,
+                      m.colored_from_cloud, report.output_path.c_str());
+        });
   });
 }
 

@@ -36,31 +36,19 @@ void AddSegmentCommand(CLI::App* app, CommandContext* context) {
                   "Grow the object box by this fraction per side before projecting it")
       ->capture_default_str();
   cmd->callback([context, session, options] {
-    if (Status check = options->Check(); !check.ok()) {
-      context->exit_code = ReportError(check);
-      return;
-    }
-    auto lock = LockSessionForWriting(*session);
-    if (!lock.ok()) {
-      context->exit_code = ReportError(lock.status());
-      return;
-    }
-    StatusOr<SegmentSessionReport> report = SegmentSession(*session, *options, [](const std::string& line) {
-      std::fprintf(stderr, "segment: %s\n", line.c_str());
-    });
-    if (!report.ok()) {
-      context->exit_code = ReportError(report.status());
-      return;
-    }
-    double mean_fraction = 0.0;
-    for (const SegmentShotReport& shot : report->shots) mean_fraction += shot.object_fraction;
-    mean_fraction /= static_cast<double>(report->shots.size());
-    std::printf("%zu masks (%s", report->shots.size(), report->method.c_str());
-    if (report->method != "automatic")
-      std::printf(", %d strokes on %d shots", report->strokes, report->stroked_shots);
-    std::printf("): %.1f %% object on average, %.2f s -> %s\n", 100.0 * mean_fraction, report->total_seconds,
-                report->report_path.c_str());
-    context->exit_code = 0;
+    RunSessionStep(
+        context, *session, "segment", options->Check(),
+        [&](const auto& progress) { return SegmentSession(*session, *options, progress); },
+        [&](const SegmentSessionReport& report) {
+          double mean_fraction = 0.0;
+          for (const SegmentShotReport& shot : report.shots) mean_fraction += shot.object_fraction;
+          mean_fraction /= static_cast<double>(report.shots.size());
+          std::printf("%zu masks (%s", report.shots.size(), report.method.c_str());
+          if (report.method != "automatic")
+            std::printf(", %d strokes on %d shots", report.strokes, report.stroked_shots);
+          std::printf("): %.1f %% object on average, %.2f s -> %s\n", 100.0 * mean_fraction, report.total_seconds,
+                      report.report_path.c_str());
+        });
   });
 }
 

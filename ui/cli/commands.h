@@ -3,6 +3,11 @@
 // `context` when it runs.
 #pragma once
 
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <utility>
+
 #include <CLI/CLI.hpp>
 
 #include "capture/durable_file.h"
@@ -56,5 +61,35 @@ StatusOr<std::unique_ptr<SessionLock>> LockSessionForWriting(const std::string& 
 
 // Prints "viewsphere: <message>" to stderr and returns the exit code for it.
 int ReportError(const Status& status);
+
+// The body of a step command on a session after the SfM (segment, clean,
+// mesh, hull): refuses bad options (`check`), takes the session's write lock,
+// runs `step(progress)` with its progress lines on stderr as "<name>: <line>",
+// then `print(report)` on success; sets the exit code either way.
+//   step:  StatusOr<Report>(const std::function<void(const std::string&)>& progress)
+//   print: void(const Report&)
+template <typename Step, typename Print>
+void RunSessionStep(CommandContext* context, const std::string& session, const std::string& name, const Status& check,
+                    Step&& step, Print&& print) {
+  if (!check.ok()) {
+    context->exit_code = ReportError(check);
+    return;
+  }
+  auto lock = LockSessionForWriting(session);
+  if (!lock.ok()) {
+    context->exit_code = ReportError(lock.status());
+    return;
+  }
+  const std::function<void(const std::string&)> progress = [&name](const std::string& line) {
+    std::fprintf(stderr, "%s: %s\n", name.c_str(), line.c_str());
+  };
+  auto report = std::forward<Step>(step)(progress);
+  if (!report.ok()) {
+    context->exit_code = ReportError(report.status());
+    return;
+  }
+  std::forward<Print>(print)(*report);
+  context->exit_code = 0;
+}
 
 }  // namespace viewsphere
