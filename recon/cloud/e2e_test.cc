@@ -64,6 +64,18 @@ std::vector<PointLabel> LabelsOfInput(const testing_util::LabelledCloud& input,
   return labels;
 }
 
+// The labelled cloud of a session's world (20 000 object and 40 000 scene
+// samples), written as the session's dense/fused.ply.
+testing_util::LabelledCloud WriteLabelledFusedCloud(const std::string& session_dir, const SyntheticWorld& world,
+                                                    const Sim3d& model_from_world) {
+  testing_util::LabelledCloudOptions cloud_options;
+  cloud_options.object_samples = 20000;
+  cloud_options.scene_samples = 40000;
+  testing_util::LabelledCloud cloud = MakeLabelledCloud(world, model_from_world, cloud_options);
+  EXPECT_TRUE(WriteCloudPly(session_dir + "/dense/fused.ply", cloud.cloud).ok());
+  return cloud;
+}
+
 class CloudE2ETest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -75,11 +87,7 @@ class CloudE2ETest : public ::testing::Test {
     ASSERT_TRUE(session.ok()) << session.status().ToString();
     world_ = session->world.release();
     truth_ = new SyntheticSessionTruth(session->truth);
-    testing_util::LabelledCloudOptions cloud_options;
-    cloud_options.object_samples = 20000;
-    cloud_options.scene_samples = 40000;
-    input_ = new testing_util::LabelledCloud(MakeLabelledCloud(*world_, truth_->model_from_world, cloud_options));
-    ASSERT_TRUE(WriteCloudPly(*session_ + "/dense/fused.ply", input_->cloud).ok());
+    input_ = new testing_util::LabelledCloud(WriteLabelledFusedCloud(*session_, *world_, truth_->model_from_world));
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -269,13 +277,9 @@ class CloudMasksE2ETest : public ::testing::Test {
     options.write_masks = true;
     auto session = MakeDefaultSyntheticSession(*session_, options);
     ASSERT_TRUE(session.ok()) << session.status().ToString();
-    testing_util::LabelledCloudOptions cloud_options;
-    cloud_options.object_samples = 20000;
-    cloud_options.scene_samples = 40000;
     input_ = new testing_util::LabelledCloud(
-        MakeLabelledCloud(*session->world, session->truth.model_from_world, cloud_options));
+        WriteLabelledFusedCloud(*session_, *session->world, session->truth.model_from_world));
     model_from_world_ = new Sim3d(session->truth.model_from_world);
-    ASSERT_TRUE(WriteCloudPly(*session_ + "/dense/fused.ply", input_->cloud).ok());
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);

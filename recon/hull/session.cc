@@ -187,8 +187,8 @@ StatusOr<HullSessionReport> HullSession(const std::string& session_dir, const Hu
   double support_z = 0.0;
   if (support) {
     const Eigen::Vector3d n = support->plane.head<3>().normalized();
-    // The plane's height along n above the centre: n.(c + z n) + d' = 0.
-    support_z = -(n.dot(volume.center) + support->plane.w() / support->plane.head<3>().norm());
+    // The plane's height along n above the centre.
+    support_z = SupportZFromPlane(volume, support->plane / support->plane.head<3>().norm());
     if (model_from_box.col(2).dot(n) > 1.0 - 1e-9 && support_z > box_lo.z() && support_z < box_hi.z()) {
       box_lo.z() = support_z;
       say("the hull is cut at the support plane (from " + support->source + "): nothing under the table is object");
